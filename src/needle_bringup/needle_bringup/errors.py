@@ -1,0 +1,7 @@
+"""Exceptions of needle_bringup; each message names the offending value and the limit."""
+
+from __future__ import annotations
+
+
+class NeedleBringupError(Exception):
+    """Base class of every needle_bringup error."""

@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>needle_bringup</name>
+  <version>0.1.0</version>
+  <description>The needle command: studies that reproduce the papers, metrics, orchestration.</description>
+  <maintainer email="maintainers@needle-steering.invalid">needle-steering maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>needle_plant</exec_depend>
+  <exec_depend>needle_tracker</exec_depend>
+  <exec_depend>needle_planner</exec_depend>
+  <exec_depend>needle_controller</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

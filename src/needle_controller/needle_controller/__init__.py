@@ -1,0 +1,1 @@
+"""needle_controller: see the package README section in the repository README."""

@@ -1,0 +1,1 @@
+"""needle_plant: see the package README section in the repository README."""

@@ -1,0 +1,202 @@
+"""Exact kinematics of a bevel-tip needle: the nonholonomic unicycle on SE(3).
+
+The tip frame g = (R, p) obeys Rucker eq. (1) (Webster et al. 2006):
+
+    p_dot = R [0, 0, u1]^T
+    R_dot = R [[0, -u2, 0], [u2, 0, -k u1], [0, k u1, 0]]
+
+i.e. a body twist with linear velocity (0, 0, u1) and angular velocity
+(k u1, 0, u2). For inputs held constant over a step the solution is closed form
+(Rucker eq. 7-9); :func:`step_exact` evaluates it without any numerical
+integration error, also as q*dt -> 0 where the printed form is 0/0.
+
+Fallahi eq. (1) writes the same model in Kallem-Cowan angles q = [x, y, z,
+alpha, beta, gamma] with R = Rx(alpha) Ry(beta) Rz(gamma) (successive rotations
+about the fixed axes); :func:`rotation_from_angles` and
+:func:`angles_from_rotation` convert between the two, and
+:func:`fallahi_rates` is the right-hand side of Fallahi eq. (1).
+
+Units: metres, radians, seconds; k in 1/m, u1 in m/s, u2 in rad/s.
+All functions broadcast over leading dimensions, so one call can advance a
+batch of independent needles (used by the Rucker bound study).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from needle_plant.errors import KinematicsError
+
+__all__ = [
+    'angles_from_rotation',
+    'body_twist',
+    'fallahi_rates',
+    'rotation_from_angles',
+    'rucker_rates',
+    'step_exact',
+    'unicycle_increment',
+]
+
+# Below this |theta| the trigonometric ratios are replaced by their Taylor
+# series; at 1e-3 the truncation error of the series (theta^6 terms) is ~1e-20.
+_SERIES_THETA = 1e-3
+
+
+def _ratios(theta: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
+    """Return sin(t)/t, (1-cos t)/t^2 and (t-sin t)/t^3, accurate for all t."""
+    theta = np.asarray(theta, dtype=float)
+    t2 = theta * theta
+    small = np.abs(theta) < _SERIES_THETA
+    safe = np.where(small, 1.0, theta)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        a = np.where(small, 1.0 - t2 / 6.0 + t2 * t2 / 120.0, np.sin(safe) / safe)
+        b = np.where(
+            small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - np.cos(safe)) / (safe * safe)
+        )
+        c = np.where(
+            small,
+            1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0,
+            (safe - np.sin(safe)) / (safe * safe * safe),
+        )
+    return a, b, c
+
+
+def unicycle_increment(
+    u1: ArrayLike, u2: ArrayLike, k: ArrayLike, dt: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Relative motion (R*, p*) over dt from R = I, p = 0 (Rucker eq. 8, 9).
+
+    Written with theta = q dt and the ratios sin(theta)/theta,
+    (1 - cos theta)/theta^2 and (theta - sin theta)/theta^3, which is the same
+    expression as eq. (8) with S = sin(q t), C = cos(q t), V = C - 1, but stays
+    finite and exact when q dt -> 0.
+
+    Returns:
+        R_star with shape (..., 3, 3) and p_star with shape (..., 3).
+    """
+    u1, u2, k, dt = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (u1, u2, k, dt)))
+    wx = k * u1  # body angular velocity about x: the bevel's bending rate
+    q = np.sqrt(wx * wx + u2 * u2)  # Rucker eq. (9)
+    theta = q * dt
+    a, b, c = _ratios(theta)
+    t2b = dt * dt * b
+    ta = dt * a
+    t3c = dt * dt * dt * c
+    R = np.empty(u1.shape + (3, 3))
+    # Rucker eq. (8), R*: 1 + u2^2 V/q^2 = 1 - u2^2 t^2 b, u2 S/q = u2 t a, ...
+    R[..., 0, 0] = 1.0 - u2 * u2 * t2b
+    R[..., 0, 1] = -u2 * ta
+    R[..., 0, 2] = wx * u2 * t2b
+    R[..., 1, 0] = u2 * ta
+    R[..., 1, 1] = 1.0 - q * q * t2b  # C = cos(q t)
+    R[..., 1, 2] = -wx * ta
+    R[..., 2, 0] = wx * u2 * t2b
+    R[..., 2, 1] = wx * ta
+    R[..., 2, 2] = 1.0 - wx * wx * t2b
+    p = np.empty(u1.shape + (3,))
+    # Rucker eq. (8), p*: -k u1^2 u2 (S - q t)/q^3, k u1^2 V/q^2, (k^2 u1^3 S + u2^2 u1 q t)/q^3
+    p[..., 0] = wx * u1 * u2 * t3c
+    p[..., 1] = -wx * u1 * t2b
+    p[..., 2] = u1 * dt - wx * wx * u1 * t3c
+    return R, p
+
+
+def step_exact(
+    R: ArrayLike, p: ArrayLike, u1: ArrayLike, u2: ArrayLike, k: ArrayLike, dt: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Advance the tip pose over dt with constant inputs, exactly (Rucker eq. 7).
+
+    Args:
+        R: tip orientation in the tissue frame, shape (..., 3, 3).
+        p: tip position in the tissue frame [m], shape (..., 3).
+        u1: insertion speed [m/s].
+        u2: axial rotation speed [rad/s].
+        k: path curvature [1/m], >= 0.
+        dt: step [s], >= 0.
+
+    Returns:
+        (R_new, p_new): g(dt) = g(0) g*(dt), i.e. R_new = R R*, p_new = R p* + p.
+        (Eq. (7) as scanned reads R(t) p*(t); composing on SE(3) gives R(0) p*,
+        which is what the ODE test confirms.)
+    """
+    R = np.asarray(R, dtype=float)
+    p = np.asarray(p, dtype=float)
+    if R.shape[-2:] != (3, 3):
+        raise KinematicsError(f'R must have shape (..., 3, 3), got {R.shape}')
+    if p.shape[-1:] != (3,):
+        raise KinematicsError(f'p must have shape (..., 3), got {p.shape}')
+    if np.any(np.asarray(dt) < 0):
+        raise KinematicsError(f'dt must be >= 0 s, got {dt}')
+    Rs, ps = unicycle_increment(u1, u2, k, dt)
+    R_new = R @ Rs
+    p_new = np.einsum('...ij,...j->...i', R, ps) + p
+    return R_new, p_new
+
+
+def body_twist(u1: float, u2: float, k: float) -> tuple[NDArray, NDArray]:
+    """Body linear and angular velocity (v, w) of Rucker eq. (1)."""
+    return np.array([0.0, 0.0, u1]), np.array([k * u1, 0.0, u2])
+
+
+def rucker_rates(R: NDArray, u1: float, u2: float, k: float) -> tuple[NDArray, NDArray]:
+    """Right-hand side of Rucker eq. (1): (R_dot, p_dot)."""
+    hat = np.array([[0.0, -u2, 0.0], [u2, 0.0, -k * u1], [0.0, k * u1, 0.0]])
+    return R @ hat, R @ np.array([0.0, 0.0, u1])
+
+
+def _rx(a: NDArray) -> NDArray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def _ry(a: NDArray) -> NDArray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def _rz(a: NDArray) -> NDArray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def rotation_from_angles(alpha: ArrayLike, beta: ArrayLike, gamma: ArrayLike) -> NDArray:
+    """R = Rx(alpha) Ry(beta) Rz(gamma): yaw, pitch, roll of Fallahi eq. (1)."""
+    alpha, beta, gamma = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (alpha, beta, gamma))
+    )
+    return _rx(alpha) @ _ry(beta) @ _rz(gamma)
+
+
+def angles_from_rotation(R: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+    """Inverse of :func:`rotation_from_angles`, with beta in [-pi/2, pi/2].
+
+    Defined on Fallahi's domain U (beta != +-pi/2, where alpha and gamma are
+    not separable).
+    """
+    R = np.asarray(R, dtype=float)
+    if R.shape[-2:] != (3, 3):
+        raise KinematicsError(f'R must have shape (..., 3, 3), got {R.shape}')
+    # Tip tangent R e_z = (sin b, -sin a cos b, cos a cos b); first row (cb cg, -cb sg, sb).
+    alpha = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
+    beta = np.arctan2(R[..., 0, 2], np.hypot(R[..., 1, 2], R[..., 2, 2]))
+    gamma = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
+    return alpha, beta, gamma
+
+
+def fallahi_rates(state: ArrayLike, v: float, u: float, k: float) -> NDArray[np.float64]:
+    """Right-hand side of Fallahi eq. (1) for q = [x, y, z, alpha, beta, gamma]."""
+    _, _, _, alpha, beta, gamma = np.asarray(state, dtype=float)
+    return np.array(
+        [
+            v * np.sin(beta),  # Fallahi eq. (1a)
+            -v * np.cos(beta) * np.sin(alpha),  # Fallahi eq. (1b)
+            v * np.cos(alpha) * np.cos(beta),  # Fallahi eq. (1c)
+            k * v * np.cos(gamma) / np.cos(beta),  # Fallahi eq. (1d)
+            k * v * np.sin(gamma),  # Fallahi eq. (1e)
+            -k * v * np.cos(gamma) * np.tan(beta) + u,  # Fallahi eq. (1f)
+        ]
+    )

@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>needle_plant</name>
+  <version>0.1.0</version>
+  <description>Robot and tissue plant for bevel-tip needle steering: exact SE(3) unicycle kinematics, tissue presets, robot stages.</description>
+  <maintainer email="maintainers@needle-steering.invalid">needle-steering maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

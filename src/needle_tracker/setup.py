@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+package_name = 'needle_tracker'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='needle-steering maintainers',
+    maintainer_email='maintainers@needle-steering.invalid',
+    description='Needle tip sensing: position sensor models and Kalman filtering (filterpy) for bevel-tip needle steering.',
+    license='Apache-2.0',
+    python_requires='>=3.11',
+    entry_points={
+        'console_scripts': [
+
+        ],
+    },
+)
