@@ -31,6 +31,7 @@ from needle_plant.errors import KinematicsError
 __all__ = [
     'angles_from_rotation',
     'body_twist',
+    'error_step',
     'fallahi_rates',
     'rotation_from_angles',
     'rucker_rates',
@@ -51,9 +52,7 @@ def _ratios(theta: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
     safe = np.where(small, 1.0, theta)
     with np.errstate(invalid='ignore', divide='ignore'):
         a = np.where(small, 1.0 - t2 / 6.0 + t2 * t2 / 120.0, np.sin(safe) / safe)
-        b = np.where(
-            small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - np.cos(safe)) / (safe * safe)
-        )
+        b = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
         c = np.where(
             small,
             1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0,
@@ -83,7 +82,7 @@ def unicycle_increment(
     t2b = dt * dt * b
     ta = dt * a
     t3c = dt * dt * dt * c
-    R = np.empty(u1.shape + (3, 3))
+    R = np.empty((*u1.shape, 3, 3))
     # Rucker eq. (8), R*: 1 + u2^2 V/q^2 = 1 - u2^2 t^2 b, u2 S/q = u2 t a, ...
     R[..., 0, 0] = 1.0 - u2 * u2 * t2b
     R[..., 0, 1] = -u2 * ta
@@ -94,7 +93,7 @@ def unicycle_increment(
     R[..., 2, 0] = wx * u2 * t2b
     R[..., 2, 1] = wx * ta
     R[..., 2, 2] = 1.0 - wx * wx * t2b
-    p = np.empty(u1.shape + (3,))
+    p = np.empty((*u1.shape, 3))
     # Rucker eq. (8), p*: -k u1^2 u2 (S - q t)/q^3, k u1^2 V/q^2, (k^2 u1^3 S + u2^2 u1 q t)/q^3
     p[..., 0] = wx * u1 * u2 * t3c
     p[..., 1] = -wx * u1 * t2b
@@ -134,6 +133,23 @@ def step_exact(
     return R_new, p_new
 
 
+def error_step(
+    e: ArrayLike, u1: ArrayLike, u2: ArrayLike, k: ArrayLike, dt: ArrayLike
+) -> NDArray[np.float64]:
+    """Advance the tip-frame target error e = R^T (p_d - p) over dt (Rucker eq. 7, third line).
+
+    e(dt) = R*^T (e(0) - p*), exact for constant inputs and a fixed target.
+
+    Args:
+        e: error in the tip frame [m], shape (..., 3).
+    """
+    e = np.asarray(e, dtype=float)
+    if e.shape[-1:] != (3,):
+        raise KinematicsError(f'e must have shape (..., 3), got {e.shape}')
+    Rs, ps = unicycle_increment(u1, u2, k, dt)
+    return np.einsum('...ji,...j->...i', Rs, e - ps)
+
+
 def body_twist(u1: float, u2: float, k: float) -> tuple[NDArray, NDArray]:
     """Body linear and angular velocity (v, w) of Rucker eq. (1)."""
     return np.array([0.0, 0.0, u1]), np.array([k * u1, 0.0, u2])
@@ -148,19 +164,25 @@ def rucker_rates(R: NDArray, u1: float, u2: float, k: float) -> tuple[NDArray, N
 def _rx(a: NDArray) -> NDArray:
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+    return np.stack(
+        [np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2
+    )
 
 
 def _ry(a: NDArray) -> NDArray:
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+    return np.stack(
+        [np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2
+    )
 
 
 def _rz(a: NDArray) -> NDArray:
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+    return np.stack(
+        [np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2
+    )
 
 
 def rotation_from_angles(alpha: ArrayLike, beta: ArrayLike, gamma: ArrayLike) -> NDArray:

@@ -5,3 +5,11 @@ from __future__ import annotations
 
 class NeedleTrackerError(Exception):
     """Base class of every needle_tracker error."""
+
+
+class TrackerConfigError(NeedleTrackerError, ValueError):
+    """Bad filter or sensor parameters (shapes, signs, non-finite values, time steps)."""
+
+
+class MeasurementError(NeedleTrackerError, ValueError):
+    """A measurement that cannot be used (NaN, wrong shape); the filter counts and skips it."""

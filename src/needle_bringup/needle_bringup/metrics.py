@@ -1,0 +1,127 @@
+"""Metrics of one insertion, the same for in-process studies and recorded bags.
+
+Per axis, the columns of Fallahi Table 2 (mean absolute error, standard
+deviation, RMSE, maximum error over the insertion); the final tip error of
+Rucker Tables I-III; total rotation and number of mode switches.
+All inputs SI; the `*_mm` outputs exist only for people and JSON reports.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from needle_bringup.errors import NeedleBringupError
+
+__all__ = ['AxisMetrics', 'InsertionMetrics', 'axis_metrics', 'insertion_metrics', 'pool']
+
+
+class MetricsError(NeedleBringupError, ValueError):
+    """Inputs to a metric have the wrong shape or contain no samples."""
+
+
+@dataclass(frozen=True)
+class AxisMetrics:
+    """Error statistics of one axis [mm]."""
+
+    mae_mm: float
+    std_mm: float
+    rmse_mm: float
+    max_mm: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class InsertionMetrics:
+    x: AxisMetrics
+    y: AxisMetrics
+    final_error_mm: float
+    total_rotation_rad: float
+    mode_switches: int
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            'x': self.x.as_dict(),
+            'y': self.y.as_dict(),
+            'final_error_mm': self.final_error_mm,
+            'total_rotation_rad': self.total_rotation_rad,
+            'mode_switches': self.mode_switches,
+        }
+
+
+def axis_metrics(error_m: ArrayLike) -> AxisMetrics:
+    """Fallahi Table 2 columns for one axis from the error samples e = p - p_d [m].
+
+    The standard deviation is that of the signed error (population form, ddof=0),
+    so RMSE^2 = mean^2 + std^2 holds exactly.
+    """
+    e = np.asarray(error_m, dtype=float)
+    if e.ndim != 1 or e.size == 0:
+        raise MetricsError(f'error_m must be a non-empty 1-D array, got shape {e.shape}')
+    if not np.all(np.isfinite(e)):
+        raise MetricsError(f'error_m has {int(np.sum(~np.isfinite(e)))} non-finite samples')
+    mm = e * 1e3
+    return AxisMetrics(
+        mae_mm=float(np.mean(np.abs(mm))),
+        std_mm=float(np.std(mm)),
+        rmse_mm=float(np.sqrt(np.mean(mm * mm))),
+        max_mm=float(np.max(np.abs(mm))),
+    )
+
+
+def count_switches(modes: ArrayLike) -> int:
+    """Number of changes in a sequence of mode labels."""
+    m = np.asarray(modes)
+    if m.size < 2:
+        return 0
+    return int(np.count_nonzero(m[1:] != m[:-1]))
+
+
+def insertion_metrics(
+    tip_m: ArrayLike,
+    desired_m: ArrayLike,
+    *,
+    target_m: ArrayLike | None = None,
+    rotation_rad: ArrayLike | None = None,
+    modes: ArrayLike | None = None,
+) -> InsertionMetrics:
+    """Metrics of one insertion.
+
+    Args:
+        tip_m: true tip positions over the insertion, shape (n, 3) [m].
+        desired_m: desired positions at the same depths/times, shape (n, 3) [m].
+        target_m: final target (3,) [m]; default the last desired point.
+        rotation_rad: base-angle samples (n,) [rad] for the total rotation.
+        modes: mode labels (n,) for the number of switches.
+    """
+    tip = np.asarray(tip_m, dtype=float)
+    des = np.asarray(desired_m, dtype=float)
+    if tip.ndim != 2 or tip.shape[1] != 3 or tip.shape != des.shape:
+        raise MetricsError(
+            f'tip_m and desired_m must both have shape (n, 3), got {tip.shape} and {des.shape}'
+        )
+    err = tip - des
+    target = des[-1] if target_m is None else np.asarray(target_m, dtype=float)
+    total_rot = 0.0
+    if rotation_rad is not None:
+        rot = np.asarray(rotation_rad, dtype=float)
+        total_rot = float(np.sum(np.abs(np.diff(rot)))) if rot.size > 1 else 0.0
+    return InsertionMetrics(
+        x=axis_metrics(err[:, 0]),
+        y=axis_metrics(err[:, 1]),
+        final_error_mm=float(np.linalg.norm(tip[-1] - target) * 1e3),
+        total_rotation_rad=total_rot,
+        mode_switches=count_switches(modes) if modes is not None else 0,
+    )
+
+
+def pool(errors_m: Sequence[ArrayLike]) -> AxisMetrics:
+    """Axis metrics over several trials, pooling all samples (how Table 2 summarises 9 trials)."""
+    if len(errors_m) == 0:
+        raise MetricsError('pool() needs at least one trial')
+    return axis_metrics(np.concatenate([np.asarray(e, dtype=float).ravel() for e in errors_m]))

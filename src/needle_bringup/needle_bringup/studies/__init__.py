@@ -1,0 +1,23 @@
+"""Studies that regenerate the papers' simulation results from the cores.
+
+Each module has NAME, HELP, add_arguments(parser) and run(args, console) -> dict.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from needle_bringup.studies import (
+    fallahi_table2,
+    fallahi_uncertainty,
+    rucker_bound,
+    rucker_targets,
+    rucker_trajectory,
+)
+
+STUDIES: dict[str, ModuleType] = {
+    m.NAME: m
+    for m in (rucker_bound, fallahi_uncertainty, fallahi_table2, rucker_targets, rucker_trajectory)
+}
+
+__all__ = ['STUDIES']

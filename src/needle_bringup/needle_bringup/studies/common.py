@@ -1,0 +1,128 @@
+"""Shared plumbing of the studies: arguments, progress bars, output files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from needle_bringup.errors import StudyError
+
+__all__ = [
+    'add_common_arguments',
+    'output_dir',
+    'positive_int',
+    'progress',
+    'write_json',
+]
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1, with a message naming the value."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1, got {value}')
+    return value
+
+
+def seed_int(text: str) -> int:
+    """argparse type: a non-negative integer seed."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer seed >= 0, got {text!r}') from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'seed must be >= 0, got {value}')
+    return value
+
+
+def add_common_arguments(parser: argparse.ArgumentParser, *, default_seed: int = 0) -> None:
+    """--seed, --json, --out, --no-plots: the same on every study."""
+    parser.add_argument(
+        '--seed', type=seed_int, default=default_seed, help=f'random seed (default {default_seed})'
+    )
+    parser.add_argument('--json', type=Path, metavar='FILE', help='also write the results as JSON')
+    parser.add_argument(
+        '--out',
+        type=Path,
+        metavar='DIR',
+        default=None,
+        help='folder for PNG plots (default results/<study>/)',
+    )
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+
+
+def output_dir(args: argparse.Namespace, study: str) -> Path:
+    out = args.out if args.out is not None else Path('results') / study
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise StudyError(f'cannot create output folder {out}: {err.strerror}') from err
+    return out
+
+
+def _clean(obj: Any) -> Any:
+    """JSON has no NaN: write null instead, so strict parsers accept the file."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(_clean(data), indent=2) + '\n')
+    except OSError as err:
+        raise StudyError(f'cannot write JSON to {path}: {err.strerror}') from err
+
+
+@contextmanager
+def progress(console: Console, description: str, total: int) -> Iterator[Any]:
+    """A rich progress bar; yields a callable advance(n=1)."""
+    bar = Progress(
+        TextColumn('[bold]{task.description}'),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
+    with bar:
+        task = bar.add_task(description, total=total)
+
+        def advance(n: int = 1) -> None:
+            bar.update(task, advance=n)
+
+        yield advance
+
+
+def plt():
+    """matplotlib.pyplot with a headless backend (studies run on servers and in CI)."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as pyplot
+
+    return pyplot

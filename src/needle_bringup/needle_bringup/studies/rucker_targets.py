@@ -1,0 +1,231 @@
+"""`needle study rucker-targets`: Rucker Tables I-III, target hitting in simulation.
+
+Table I: nine phantom targets (radius of curvature 12.8 cm), Table II: five
+ex vivo liver targets (40 cm), both with the boundary-layer law (Rucker eq. 19),
+lambda1 = 5 mm/s, lambda2 = 2 pi rad/s, epsilon = 10 deg, insertion stopped when
+e_z <= 0. Table III: phantom targets that move during insertion (tissue pushed
+near the target) by 9.1, 6.5, 11.3 and 10.3 mm; the law sees the moving
+target at every update. The robot's stages (PID, speed and acceleration
+limits) are in the loop; the tip pose is fed back exactly (an ideal stand-in
+for the paper's EM tracker + Kalman filter, which arrives with the tracker
+issue), so the remaining error is the law's own plus the robot's lag and the
+tissue's inhomogeneity.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from needle_bringup import builders
+from needle_bringup.simulate import InsertionResult, LoopConfig, run_insertion
+from needle_bringup.studies import common
+from needle_controller.registry import make_controller
+from needle_planner import reachability as reach
+
+NAME = 'rucker-targets'
+HELP = 'Rucker Tables I-III: phantom, liver and moving targets with the sliding-mode law'
+
+LAMBDA1_MPS = 5e-3
+LAMBDA2_RADPS = 2.0 * math.pi
+EPSILON_RAD = math.radians(10.0)
+CONTROL_PERIOD_S = 0.01
+# Table III: the paper does not list the (moving) targets' nominal positions; a
+# reachable target at the phantom depth is used for all four runs.
+DEFORMATION_TARGET_M = np.array([0.0, 0.01, 0.085])
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        '--inhomogeneity',
+        type=float,
+        default=0.05,
+        help='relative depth-wise curvature variation of the tissue (default 0.05)',
+    )
+    parser.add_argument(
+        '--tables',
+        default='1,2,3',
+        help='which tables to run, comma-separated from 1,2,3 (default all)',
+    )
+    common.add_common_arguments(parser)
+
+
+def hit_target(
+    tissue_name: str,
+    target_m: np.ndarray,
+    rng: np.random.Generator,
+    *,
+    inhomogeneity: float,
+    motion=None,
+) -> InsertionResult:
+    tissue = builders.make_tissue(tissue_name, rng, inhomogeneity=inhomogeneity, motion=motion)
+    plant = builders.make_plant(tissue)
+    controller = make_controller(
+        'rucker_smc',
+        lambda1_mps=LAMBDA1_MPS,
+        lambda2_radps=LAMBDA2_RADPS,
+        epsilon_rad=EPSILON_RAD,
+    )
+    depth = float(target_m[2])
+    cfg = LoopConfig(
+        control_period_s=CONTROL_PERIOD_S,
+        duration_s=3.0 * depth / LAMBDA1_MPS,
+        feedback='ground_truth',
+    )
+    return run_insertion(plant, controller, cfg, rng, target_m=target_m)
+
+
+def _tables(text: str) -> set[int]:
+    try:
+        chosen = {int(v) for v in text.split(',')}
+    except ValueError:
+        raise ValueError(f'--tables expects numbers from 1,2,3, got {text!r}') from None
+    if not chosen or not chosen <= {1, 2, 3}:
+        raise ValueError(f'--tables expects numbers from 1,2,3, got {text!r}')
+    return chosen
+
+
+def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
+    if not 0.0 <= args.inhomogeneity < 0.5:
+        raise ValueError(f'--inhomogeneity must be in [0, 0.5), got {args.inhomogeneity}')
+    tables = _tables(args.tables)
+    phantom = list(
+        zip(reach.RUCKER_PHANTOM_TARGETS_MM, reach.RUCKER_PHANTOM_TIP_ERRORS_MM, strict=True)
+    )
+    liver = list(zip(reach.RUCKER_LIVER_TARGETS_MM, reach.RUCKER_LIVER_TIP_ERRORS_MM, strict=True))
+    deformation = reach.RUCKER_DEFORMATION_TABLE
+    profiles = builders.deformation_profiles()
+    total = (len(phantom) if 1 in tables else 0) + (len(liver) if 2 in tables else 0)
+    total += len(profiles) if 3 in tables else 0
+    out: dict[str, Any] = {
+        'study': NAME,
+        'seed': args.seed,
+        'phantom': [],
+        'liver': [],
+        'deformation': [],
+    }
+    runs: dict[str, list[InsertionResult]] = {'phantom': [], 'liver': [], 'deformation': []}
+    with common.progress(console, 'rucker-targets', total) as advance:
+        for key, table_no, tissue, targets in (
+            ('phantom', 1, 'rucker_phantom', phantom),
+            ('liver', 2, 'rucker_liver', liver),
+        ):
+            if table_no not in tables:
+                continue
+            for i, (target_mm, paper_err) in enumerate(targets):
+                rng = np.random.default_rng([args.seed, table_no, i])
+                target = np.asarray(target_mm, dtype=float) * 1e-3
+                r = hit_target(tissue, target, rng, inhomogeneity=args.inhomogeneity)
+                runs[key].append(r)
+                out[key].append(
+                    {
+                        'target_mm': [float(v) for v in target_mm],
+                        'tip_error_mm': r.metrics.final_error_mm,
+                        'paper_tip_error_mm': paper_err,
+                        'total_rotation_rad': r.metrics.total_rotation_rad,
+                        'end_reason': r.end_reason,
+                    }
+                )
+                advance()
+        if 3 in tables:
+            for i, (profile, trial) in enumerate(zip(profiles, deformation, strict=True)):
+                disp_mm, paper_err = trial.target_displacement_mm, trial.tip_error_mm
+                rng = np.random.default_rng([args.seed, 3, i])
+                r = hit_target(
+                    'rucker_phantom',
+                    DEFORMATION_TARGET_M,
+                    rng,
+                    inhomogeneity=args.inhomogeneity,
+                    motion=profile,
+                )
+                runs['deformation'].append(r)
+                moved = float(np.linalg.norm(r.desired_m[-1] - DEFORMATION_TARGET_M) * 1e3)
+                out['deformation'].append(
+                    {
+                        'target_displacement_mm': moved,
+                        'paper_target_displacement_mm': disp_mm,
+                        'tip_error_mm': r.metrics.final_error_mm,
+                        'paper_tip_error_mm': paper_err,
+                        'end_reason': r.end_reason,
+                    }
+                )
+                advance()
+    _print(console, out)
+    if not args.no_plots:
+        folder = common.output_dir(args, NAME)
+        out['plots'] = [str(p) for p in _plot(runs, folder)]
+        console.print('plots: ' + ', '.join(out['plots']))
+    if args.json:
+        common.write_json(args.json, out)
+        console.print(f'json: {args.json}')
+    return out
+
+
+def _print(console: Console, out: dict[str, Any]) -> None:
+    for key, title in (('phantom', 'Table I: phantom'), ('liver', 'Table II: ex vivo liver')):
+        rows = out[key]
+        if not rows:
+            continue
+        table = Table(title=f'Rucker {title}, tip error [mm]')
+        table.add_column('#', justify='right')
+        table.add_column('target [mm]')
+        table.add_column('paper', justify='right')
+        table.add_column('ours', justify='right')
+        for i, row in enumerate(rows, 1):
+            t = row['target_mm']
+            table.add_row(
+                str(i),
+                f'[{t[0]:g} {t[1]:g} {t[2]:g}]',
+                f'{row["paper_tip_error_mm"]:.1f}',
+                f'{row["tip_error_mm"]:.2f}',
+            )
+        table.add_row(
+            'mean',
+            '',
+            f'{np.mean([r["paper_tip_error_mm"] for r in rows]):.2f}',
+            f'{np.mean([r["tip_error_mm"] for r in rows]):.2f}',
+        )
+        console.print(table)
+    rows = out['deformation']
+    if rows:
+        table = Table(title='Rucker Table III: moving targets [mm]')
+        for col in ('#', 'displacement paper', 'displacement ours', 'error paper', 'error ours'):
+            table.add_column(col, justify='right')
+        for i, row in enumerate(rows, 1):
+            table.add_row(
+                str(i),
+                f'{row["paper_target_displacement_mm"]:.1f}',
+                f'{row["target_displacement_mm"]:.1f}',
+                f'{row["paper_tip_error_mm"]:.1f}',
+                f'{row["tip_error_mm"]:.2f}',
+            )
+        console.print(table)
+
+
+def _plot(runs: dict[str, list[InsertionResult]], folder) -> list:
+    plt = common.plt()
+    paths = []
+    for key, results in runs.items():
+        if not results:
+            continue
+        fig = plt.figure(figsize=(6.5, 5.5))
+        ax = fig.add_subplot(projection='3d')
+        for r in results:
+            ax.plot(r.tip_m[:, 0] * 1e3, r.tip_m[:, 1] * 1e3, r.tip_m[:, 2] * 1e3, lw=1)
+            tgt = r.desired_m
+            ax.plot(tgt[:, 0] * 1e3, tgt[:, 1] * 1e3, tgt[:, 2] * 1e3, 'k-', lw=0.8)
+            ax.scatter(*(tgt[-1] * 1e3), color='r', s=20)
+        ax.set_xlabel('x [mm]')
+        ax.set_ylabel('y [mm]')
+        ax.set_zlabel('z [mm]')
+        ax.set_title(f'Rucker {key} targets (Fig. 5 / 8 analogue)')
+        p = folder / f'rucker_targets_{key}.png'
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths

@@ -1,0 +1,273 @@
+"""The needle plant: robot stages + tissue + exact unicycle kinematics + shaft history.
+
+Every servo substep of length h the robot axes integrate; the needle inputs
+are held constant over the substep at the axes' average velocities,
+u1 = (insertion displacement) / h and u2 = (tip roll displacement) / h, with
+the curvature k of the tissue at the tip depth at the start of the substep,
+and the tip pose advances by the closed-form solution of Rucker eq. (1)
+(Rucker eq. (7)-(9)). So the pose is exact for the piecewise-constant inputs
+the robot produced, whatever the control period.
+
+Commands follow ROS ``sensor_msgs/JointState`` semantics: per joint a
+position set-point or a velocity set-point, NaN marking an unused field, and
+both NaN meaning hold. A command lasts for one :meth:`NeedlePlant.step`; pass
+it again on the next step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from needle_plant.errors import KinematicsError, RobotError
+from needle_plant.history import ShaftHistory
+from needle_plant.kinematics import unicycle_increment
+from needle_plant.robot import Robot, RobotConfig
+from needle_plant.tissue import Tissue
+
+__all__ = ['JointEncoders', 'NeedlePlant']
+
+# Curvature passes stop once k changes by less than this (relative) between
+# passes; one pass moves the tip depths by ~k^2 (u1 h)^3 / 6, so two suffice.
+_K_REL_TOL = 1e-14
+_MAX_K_PASSES = 5
+
+
+@dataclass(frozen=True)
+class JointEncoders:
+    """Encoder readings of the robot joints.
+
+    Attributes:
+        insertion_m: insertion stage position [m].
+        rotation_rad: rotation stage (base) angle [rad].
+        insertion_velocity_mps: insertion speed from encoder counts [m/s].
+        rotation_velocity_radps: base angular speed from encoder counts [rad/s].
+    """
+
+    insertion_m: float
+    rotation_rad: float
+    insertion_velocity_mps: float
+    rotation_velocity_radps: float
+
+
+class NeedlePlant:
+    """Simulated robot-driven bevel-tip needle in tissue.
+
+    Args:
+        tissue: curvature vs depth and target motion.
+        robot: a :class:`Robot`, a :class:`RobotConfig`, or None for the defaults.
+        R0: initial tip orientation in the tissue frame, shape (3, 3); identity if None.
+        p0: initial tip position in the tissue frame [m], shape (3,); origin if None.
+        roll_offset_rad: initial tip roll minus base angle [rad] (reported by
+            :attr:`tip_roll_rad`; R0 already holds the tip's actual orientation).
+        servo_period_s: servo substep [s]; None uses the robot's. With a Robot
+            instance it must match the robot's period.
+    """
+
+    def __init__(
+        self,
+        tissue: Tissue,
+        robot: Robot | RobotConfig | None = None,
+        *,
+        R0: ArrayLike | None = None,
+        p0: ArrayLike | None = None,
+        roll_offset_rad: float = 0.0,
+        servo_period_s: float | None = None,
+    ) -> None:
+        if not isinstance(tissue, Tissue):
+            raise KinematicsError(f'tissue must be a Tissue, got {type(tissue).__name__}')
+        self.tissue = tissue
+        if isinstance(robot, Robot):
+            if servo_period_s is not None and servo_period_s != robot.servo_period_s:
+                raise RobotError(
+                    f'servo_period_s = {servo_period_s} s differs from the robot servo period '
+                    f'{robot.servo_period_s} s'
+                )
+            self.robot = robot
+        else:
+            config = robot if robot is not None else RobotConfig()
+            if not isinstance(config, RobotConfig):
+                raise RobotError(
+                    f'robot must be a Robot, RobotConfig or None, got {type(robot).__name__}'
+                )
+            if servo_period_s is not None:
+                config = RobotConfig(
+                    insertion=config.insertion,
+                    rotation=config.rotation,
+                    torsion_time_constant_s=config.torsion_time_constant_s,
+                    servo_period_s=servo_period_s,
+                )
+            self.robot = Robot(config)
+        self.servo_period_s = self.robot.servo_period_s
+        R = np.eye(3) if R0 is None else np.array(R0, dtype=float)
+        p = np.zeros(3) if p0 is None else np.array(p0, dtype=float)
+        if R.shape != (3, 3):
+            raise KinematicsError(f'R0 must have shape (3, 3), got {R.shape}')
+        if p.shape != (3,):
+            raise KinematicsError(f'p0 must have shape (3,), got {p.shape}')
+        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(p))):
+            raise KinematicsError('R0 and p0 must be finite')
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise KinematicsError(f'R0 must be a rotation matrix, got {R.tolist()}')
+        roll = float(roll_offset_rad)
+        if not math.isfinite(roll):
+            raise RobotError(f'roll_offset_rad must be finite, got {roll}')
+        self._roll_offset_rad = roll
+        self._R = R
+        self._p = p
+        self._t_s = 0.0
+        self._s_m = 0.0  # arc length inserted since the start
+        self.history = ShaftHistory()
+        self.history.append(0.0, 0.0, p, R)
+
+    # ------------------------------------------------------------------ state
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time [s]."""
+        return self._t_s
+
+    @property
+    def R(self) -> NDArray[np.float64]:  # noqa: N802 (the papers' symbol R)
+        """Tip orientation in the tissue frame, shape (3, 3) (a copy)."""
+        return self._R.copy()
+
+    @property
+    def p(self) -> NDArray[np.float64]:
+        """Tip position in the tissue frame [m], shape (3,) (a copy)."""
+        return self._p.copy()
+
+    @property
+    def arc_length_m(self) -> float:
+        """Needle length inserted since the start [m]."""
+        return self._s_m
+
+    @property
+    def tip_roll_rad(self) -> float:
+        """Tip roll (integral of u2) plus the initial roll offset [rad]."""
+        return self.robot.tip_angle_rad + self._roll_offset_rad
+
+    def joint_reading(self) -> JointEncoders:
+        """Encoder-quantised joint positions and velocities."""
+        ins, rot = self.robot.insertion, self.robot.rotation
+        return JointEncoders(
+            insertion_m=ins.encoder_position(),
+            rotation_rad=rot.encoder_position(),
+            insertion_velocity_mps=ins.encoder_velocity(),
+            rotation_velocity_radps=rot.encoder_velocity(),
+        )
+
+    def target_displacement(self, t_s: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Target displacement [m], shape (3,) (or t_s.shape + (3,)), at t_s (default: now)."""
+        return self.tissue.target_displacement(self._t_s if t_s is None else t_s)
+
+    # ------------------------------------------------------------------ stepping
+
+    def _substeps(self, dt_s: float) -> list[float]:
+        h = self.servo_period_s
+        n = math.floor(dt_s / h + 1e-9)
+        rem = dt_s - n * h
+        # A remainder below 1e-9 of a period is rounding of a multiple of h.
+        if rem > 1e-9 * h:
+            return [h] * n + [rem]
+        return [h] * n
+
+    def step(
+        self,
+        dt_s: float,
+        *,
+        insertion_position_m: float = math.nan,
+        insertion_velocity_mps: float = math.nan,
+        rotation_position_rad: float = math.nan,
+        rotation_velocity_radps: float = math.nan,
+    ) -> None:
+        """Advance the simulation by dt_s [s] under one joint command.
+
+        Args:
+            dt_s: duration [s], >= 0; whole servo periods plus one shorter
+                substep for any remainder.
+            insertion_position_m: insertion set-point [m] (NaN: unused).
+            insertion_velocity_mps: insertion speed set-point, or feed-forward
+                with a position [m/s] (NaN: unused).
+            rotation_position_rad: base angle set-point [rad] (NaN: unused).
+            rotation_velocity_radps: base angular speed set-point, or
+                feed-forward with a position [rad/s] (NaN: unused).
+
+        Raises:
+            RobotError: bad dt_s or infinite commands.
+        """
+        dt_s = float(dt_s)
+        if not math.isfinite(dt_s) or dt_s < 0:
+            raise RobotError(f'dt_s must be finite and >= 0 s, got {dt_s}')
+        self.robot.command(
+            insertion_position_m=insertion_position_m,
+            insertion_velocity_mps=insertion_velocity_mps,
+            rotation_position_rad=rotation_position_rad,
+            rotation_velocity_radps=rotation_velocity_radps,
+        )
+        durations = self._substeps(dt_s)
+        n = len(durations)
+        if n == 0:
+            return
+        robot_substep = self.robot.substep
+        d_ins = [0.0] * n
+        d_roll = [0.0] * n
+        for i, h in enumerate(durations):
+            d_ins[i], d_roll[i] = robot_substep(h)
+        dt = np.array(durations)
+        u1 = np.array(d_ins) / dt  # average velocities: exact piecewise-constant inputs
+        u2 = np.array(d_roll) / dt
+        s_end = self._s_m + np.cumsum(d_ins)
+        t_end = self._t_s + np.cumsum(dt)
+        R_all, p_all = self._integrate(u1, u2, dt, d_ins)
+        self._R = R_all[-1].copy()
+        self._p = p_all[-1].copy()
+        self._s_m = float(s_end[-1])
+        self._t_s += dt_s
+        t_end[-1] = self._t_s
+        self.history.extend(s_end, t_end, p_all, R_all)
+
+    def _integrate(
+        self, u1: NDArray, u2: NDArray, dt: NDArray, d_ins: list[float]
+    ) -> tuple[NDArray, NDArray]:
+        """Poses at the end of each substep, with k at each substep's start depth."""
+        tissue = self.tissue
+        if tissue.is_uniform:
+            return self._compose(*unicycle_increment(u1, u2, tissue.curvature_per_m, dt))
+        # k depends on the depths the substeps start at, which depend on k only
+        # through the bending over a substep: predict them along the current
+        # tangent, then iterate to a fixed point (two passes in practice).
+        s_start = np.concatenate(([0.0], np.cumsum(d_ins)[:-1]))
+        z = self._p[2] + self._R[2, 2] * s_start
+        k = tissue.curvature(z)
+        for _ in range(_MAX_K_PASSES):
+            R_all, p_all = self._compose(*unicycle_increment(u1, u2, k, dt))
+            z = np.concatenate(([self._p[2]], p_all[:-1, 2]))
+            k_new = tissue.curvature(z)
+            if np.all(np.abs(k_new - k) <= _K_REL_TOL * np.maximum(np.abs(k), 1.0)):
+                break
+            k = k_new
+        return R_all, p_all
+
+    def _compose(self, Rs: NDArray, ps: NDArray) -> tuple[NDArray, NDArray]:
+        """Poses g_i = g_0 g*_1 ... g*_i, shapes (n, 3, 3) and (n, 3).
+
+        Each product is one Rucker eq. (7) step (R <- R R*, p <- R p* + p). The
+        prefix products are formed by a log2(n)-level scan of batched products,
+        about twice as fast as n small numpy products in a Python loop; the
+        rounding differs from the sequential order only at the 1e-16 level.
+        """
+        R = Rs.copy()
+        P = ps.copy()
+        n = R.shape[0]
+        off = 1
+        while off < n:
+            # Compose record i with record i - off: g[i] <- g[i - off] g[i].
+            P_new = (R[:-off] @ P[off:, :, None])[..., 0] + P[:-off]
+            R[off:] = R[:-off] @ R[off:]
+            P[off:] = P_new
+            off *= 2
+        return self._R @ R, P @ self._R.T + self._p
