@@ -19,8 +19,6 @@ setup(
     license='Apache-2.0',
     python_requires='>=3.11',
     entry_points={
-        'console_scripts': [
-            'needle = needle_bringup.cli:main'
-        ],
+        'console_scripts': ['needle = needle_bringup.cli:main'],
     },
 )

@@ -15,12 +15,13 @@ setup(
     zip_safe=True,
     maintainer='needle-steering maintainers',
     maintainer_email='maintainers@needle-steering.invalid',
-    description='Switchable needle-steering control laws: Fallahi four-mode PWM sliding mode, Rucker sliding mode, baselines.',
+    description=(
+        'Switchable needle-steering control laws: Fallahi four-mode '
+        'PWM sliding mode, Rucker sliding mode, baselines.'
+    ),
     license='Apache-2.0',
     python_requires='>=3.11',
     entry_points={
-        'console_scripts': [
-
-        ],
+        'console_scripts': [],
     },
 )

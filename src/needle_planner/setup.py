@@ -15,12 +15,13 @@ setup(
     zip_safe=True,
     maintainer='needle-steering maintainers',
     maintainer_email='maintainers@needle-steering.invalid',
-    description='Desired paths for needle steering: straight line, obstacle avoidance, Rucker trajectories, torus reachability.',
+    description=(
+        'Desired paths for needle steering: straight '
+        'line, obstacle avoidance, Rucker trajectories, torus reachability.'
+    ),
     license='Apache-2.0',
     python_requires='>=3.11',
     entry_points={
-        'console_scripts': [
-
-        ],
+        'console_scripts': [],
     },
 )

@@ -15,12 +15,13 @@ setup(
     zip_safe=True,
     maintainer='needle-steering maintainers',
     maintainer_email='maintainers@needle-steering.invalid',
-    description='Robot and tissue plant for bevel-tip needle steering: exact SE(3) unicycle kinematics, tissue presets, robot stages.',
+    description=(
+        'Robot and tissue plant for bevel-tip needle steering: '
+        'exact SE(3) unicycle kinematics, tissue presets, robot stages.'
+    ),
     license='Apache-2.0',
     python_requires='>=3.11',
     entry_points={
-        'console_scripts': [
-
-        ],
+        'console_scripts': [],
     },
 )

@@ -15,12 +15,13 @@ setup(
     zip_safe=True,
     maintainer='needle-steering maintainers',
     maintainer_email='maintainers@needle-steering.invalid',
-    description='Needle tip sensing: position sensor models and Kalman filtering (filterpy) for bevel-tip needle steering.',
+    description=(
+        'Needle tip sensing: position sensor models and '
+        'Kalman filtering (filterpy) for bevel-tip needle steering.'
+    ),
     license='Apache-2.0',
     python_requires='>=3.11',
     entry_points={
-        'console_scripts': [
-
-        ],
+        'console_scripts': [],
     },
 )

@@ -60,22 +60,23 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    console = Console()
+    # Markup off: table cells like '[mm]' or '[s]' are units, not rich style tags.
+    console = Console(markup=False, highlight=False)
     if args.verb == 'studies':
         for name, module in STUDIES.items():
-            console.print(f'[bold]{name:22s}[/bold] {module.HELP}')
+            console.print(f'{name:22s} {module.HELP}')
         return 0
     try:
         args.func(args, console)
     except NeedleBringupError as err:
-        console.print(f'[red]error:[/red] {err}')
+        console.print(f'error: {err}', style='red')
         return 2
     except ValueError as err:
         # Core validation errors (bad parameters) carry a message naming the value.
-        console.print(f'[red]error:[/red] {err}')
+        console.print(f'error: {err}', style='red')
         return 2
     except KeyboardInterrupt:
-        console.print('[yellow]interrupted[/yellow]')
+        console.print('interrupted', style='yellow')
         return 130
     return 0
 

@@ -124,6 +124,12 @@ class DesiredPath(ABC):
         return self.position(self.s_range[1])
 
     def _check_s(self, s: ArrayLike) -> tuple[NDArray[np.float64], bool]:
+        if isinstance(s, float | int):
+            # Fast path for the controllers' per-tick scalar queries.
+            s0, s1 = self.s_range
+            tol = _S_TOLERANCE * max(s1 - s0, 1.0)
+            if s0 - tol <= s <= s1 + tol:
+                return np.array([min(max(float(s), s0), s1)]), True
         arr = np.asarray(s, dtype=float)
         scalar = arr.ndim == 0
         if arr.ndim > 1:

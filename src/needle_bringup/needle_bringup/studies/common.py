@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
+import os
+import sys
 from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -116,6 +120,29 @@ def progress(console: Console, description: str, total: int) -> Iterator[Any]:
             bar.update(task, advance=n)
 
         yield advance
+
+
+def add_workers_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        '--workers',
+        type=positive_int,
+        default=min(2, os.cpu_count() or 1),
+        help='processes running trials in parallel (default: min(2, CPUs)); results do not '
+        'depend on it, every trial has its own seed',
+    )
+
+
+def parallel_map(fn, jobs: list, *, seed: int, workers: int) -> Iterator[tuple[Any, Any]]:
+    """Yield (job, fn(job, seed)) in job order, in `workers` processes (1: in this process)."""
+    if workers <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield job, fn(job, seed)
+        return
+    ctx = multiprocessing.get_context('spawn' if sys.platform == 'darwin' else 'fork')
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+        futures = [ex.submit(fn, job, seed) for job in jobs]
+        for job, fut in zip(jobs, futures, strict=True):
+            yield job, fut.result()
 
 
 def plt():

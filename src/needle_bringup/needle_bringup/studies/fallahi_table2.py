@@ -49,40 +49,52 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=9,
         help='trials per case (default 9, as in the paper)',
     )
+    common.add_workers_argument(parser)
     common.add_common_arguments(parser)
+
+
+def _one_trial(job: tuple[int, str, str, int], seed: int):
+    case, tissue, scenario, trial = job
+    rng = np.random.default_rng([seed, case, trial])
+    return run_trial(FallahiTrial(tissue=tissue, scenario=scenario), rng)
 
 
 def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
     cases_out: list[dict[str, Any]] = []
     runs: dict[int, list] = {}
-    with common.progress(console, 'fallahi-table2: trials', len(CASES) * args.trials) as advance:
-        for case, tissue, scenario in CASES:
-            results = []
-            for trial in range(args.trials):
-                rng = np.random.default_rng([args.seed, case, trial])
-                results.append(run_trial(FallahiTrial(tissue=tissue, scenario=scenario), rng))
-                advance()
-            runs[case] = results
-            err = [r.tip_m - r.desired_m for r in results]
-            x = pool([e[:, 0] for e in err])
-            y = pool([e[:, 1] for e in err])
-            cases_out.append(
-                {
-                    'case': case,
-                    'tissue': tissue,
-                    'scenario': scenario,
-                    'trials': args.trials,
-                    'x': x.as_dict(),
-                    'y': y.as_dict(),
-                    'total_rotation_rad_mean': float(
-                        np.mean([r.metrics.total_rotation_rad for r in results])
-                    ),
-                    'mode_switches_mean': float(
-                        np.mean([r.metrics.mode_switches for r in results])
-                    ),
-                    'end_reasons': sorted({r.end_reason for r in results}),
-                }
-            )
+    jobs = [
+        (case, tissue, scenario, trial)
+        for case, tissue, scenario in CASES
+        for trial in range(args.trials)
+    ]
+    done: dict[tuple[int, int], Any] = {}
+    with common.progress(console, 'fallahi-table2: trials', len(jobs)) as advance:
+        for (case, _tissue, _scenario, trial), r in common.parallel_map(
+            _one_trial, jobs, seed=args.seed, workers=args.workers
+        ):
+            done[(case, trial)] = r
+            advance()
+    for case, tissue, scenario in CASES:
+        results = [done[(case, trial)] for trial in range(args.trials)]
+        runs[case] = results
+        err = [r.tip_m - r.desired_m for r in results]
+        x = pool([e[:, 0] for e in err])
+        y = pool([e[:, 1] for e in err])
+        cases_out.append(
+            {
+                'case': case,
+                'tissue': tissue,
+                'scenario': scenario,
+                'trials': args.trials,
+                'x': x.as_dict(),
+                'y': y.as_dict(),
+                'total_rotation_rad_mean': float(
+                    np.mean([r.metrics.total_rotation_rad for r in results])
+                ),
+                'mode_switches_mean': float(np.mean([r.metrics.mode_switches for r in results])),
+                'end_reasons': sorted({r.end_reason for r in results}),
+            }
+        )
     result = {'study': NAME, 'seed': args.seed, 'cases': cases_out}
     _print_table(console, cases_out)
     if not args.no_plots:
@@ -96,23 +108,18 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
 
 
 def _print_table(console: Console, cases_out: list[dict[str, Any]]) -> None:
-    table = Table(title='Fallahi Table 2: paper (experiment) / ours (simulation), mm')
-    table.add_column('case')
-    table.add_column('tissue / path')
-    for axis in ('x', 'y'):
-        for col in ('MAE', 'std', 'RMSE', 'max'):
-            table.add_column(f'{axis} {col}', justify='right')
+    table = Table(title='Fallahi Table 2 [mm]: paper (experiments) vs ours (simulation)')
+    for col in ('case', 'tissue, path', 'axis', 'source', 'MAE', 'std', 'RMSE', 'max'):
+        table.add_column(col, justify='right' if col in ('MAE', 'std', 'RMSE', 'max') else 'left')
     for c in cases_out:
         paper = PAPER_TABLE2_MM[c['case']]
-        cells = []
         for ai, axis in enumerate(('x', 'y')):
-            for ci, col in enumerate(_COLS):
-                cells.append(f'{paper[ai][ci]:.2f} / {c[axis][col]:.2f}')
-        table.add_row(
-            str(c['case']),
-            f'{c["tissue"].removeprefix("fallahi_")} / {c["scenario"]}',
-            *cells,
-        )
+            label = f'{c["tissue"].removeprefix("fallahi_")}, {c["scenario"]}' if ai == 0 else ''
+            case = str(c['case']) if ai == 0 else ''
+            table.add_row(case, label, axis, 'paper', *(f'{v:.2f}' for v in paper[ai]))
+            table.add_row(
+                '', '', '', 'ours', *(f'{c[axis][col]:.2f}' for col in _COLS), end_section=ai == 1
+            )
     console.print(table)
     console.print(
         'mean total rotation per insertion: '

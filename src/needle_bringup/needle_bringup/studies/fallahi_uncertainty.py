@@ -30,7 +30,7 @@ from needle_bringup.studies.fallahi_common import (
 from needle_controller.registry import make_controller
 
 NAME = 'fallahi-uncertainty'
-HELP = 'Fallahi Fig. 4: obstacle path with -20..+20 % curvature uncertainty'
+HELP = 'Fallahi Fig. 4: obstacle path with -20..+20 percent curvature uncertainty'
 K_NOMINAL_PER_M = 2.5  # Fallahi §4.1: 0.0025 1/mm
 
 

@@ -82,7 +82,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
         r = run_insertion(plant, law, cfg, rng, path=spiral)
         advance()
     err = np.linalg.norm(r.tip_m - r.desired_m, axis=1)
-    frac = np.array([spiral.curvature(t) for t in r.t_s]) / K_FIG3_PER_M
+    frac = np.asarray(spiral.curvature(r.t_s)) / K_FIG3_PER_M
     lam_bar = LAMBDA2_RADPS / (K_FIG3_PER_M * LAMBDA1_MPS)
     bound_m = float(error_bound(lam_bar)) / K_FIG3_PER_M
     below = frac < 0.75
