@@ -23,8 +23,8 @@ from needle_controller.rucker import (
     sigma,
     switching_function,
     tip_error,
-    torus_condition,
 )
+from needle_planner.reachability import is_reachable
 from needle_plant.kinematics import rotation_from_angles, step_exact
 
 LAM1, LAM2 = 5e-3, 2 * math.pi
@@ -102,20 +102,6 @@ def test_sign_law_batch_matches_the_controller() -> None:
     np.testing.assert_array_equal(np.abs(rucker_sign_law_batch(e, LAM1, LAM2)), LAM2)
 
 
-def test_torus_condition() -> None:
-    k = 10.0
-    r = 1 / k
-    assert not torus_condition([0.0, -r, 0.0], k)  # centre of the tube circle: inside
-    assert not torus_condition([0.0, -0.5 * r, 0.2 * r], k)
-    assert torus_condition([0.0, 0.0, 3 * r], k)
-    assert torus_condition([0.0, -2 * r, 0.0], k)  # on the surface
-    assert torus_condition([0.0, -r, r], k)  # on the surface
-    got = torus_condition(np.array([[0.0, -r, 0.0], [0.0, 0.0, 3 * r]]), k)
-    np.testing.assert_array_equal(got, [False, True])
-    with pytest.raises(ControllerInputError, match='k must be > 0'):
-        torus_condition([0.0, 0.0, 1.0], 0.0)
-
-
 def _cmd(ctrl: RuckerSMC, theta: float, target=(0.01, 0.0, 0.05), t: float = 0.0):
     est = TipEstimate(np.zeros(3), np.zeros(3), np.eye(3), t)
     return ctrl.update(ControllerInput(t, est, JointReading(0.0, theta), target_m=np.array(target)))
@@ -176,7 +162,7 @@ def _simulate(target, k: float, dt: float = 0.01, t_max: float = 60.0, **params)
 
 def test_closed_loop_hits_the_target_within_1mm() -> None:
     target = np.array([20e-3, -20e-3, 85e-3])  # Rucker Table I scale, reachable (eq. 6)
-    assert torus_condition(target, K_PHANTOM)
+    assert is_reachable(target, K_PHANTOM)
     p, cmd, _ = _simulate(target, K_PHANTOM)
     assert np.linalg.norm(p - target) < 1e-3
     assert cmd.state['e_z_m'] <= 0.0

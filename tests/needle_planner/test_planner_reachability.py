@@ -9,7 +9,6 @@ from needle_planner.errors import PlanningError, UnreachableTargetError
 from needle_planner.obstacles import SphereObstacle, clearance, closest_approach
 from needle_planner.paths import StraightLine
 from needle_planner.reachability import (
-    RUCKER_DEFORMATION_TABLE,
     RUCKER_LIVER_RADIUS_OF_CURVATURE_M,
     RUCKER_LIVER_TARGETS_M,
     RUCKER_LIVER_TARGETS_MM,
@@ -72,10 +71,6 @@ def test_rucker_tables_are_reachable() -> None:
     np.testing.assert_allclose(RUCKER_PHANTOM_TIP_ERRORS_MM.mean(), 0.5, atol=0.05)
     np.testing.assert_allclose(RUCKER_LIVER_TIP_ERRORS_MM.mean(), 0.4, atol=0.05)
     np.testing.assert_array_equal(RUCKER_LIVER_TARGETS_MM[1], [7.5, 7.5, 100.0])
-    assert [t.target_displacement_mm for t in RUCKER_DEFORMATION_TABLE] == [9.1, 6.5, 11.3, 10.3]
-    np.testing.assert_allclose(RUCKER_DEFORMATION_TABLE[0].tip_error_m, 1.4e-3)
-    displacement_mm, error_mm = RUCKER_DEFORMATION_TABLE[3]
-    assert (displacement_mm, error_mm) == (10.3, 0.9)
     with pytest.raises(ValueError, match='read-only'):
         RUCKER_PHANTOM_TARGETS_M[0, 0] = 1.0
 

@@ -9,10 +9,16 @@ from needle_planner.paths import DesiredPath, StraightLine, plan_obstacle_path
 from needle_plant.kinematics import rotation_from_angles
 from needle_plant.plant import NeedlePlant
 from needle_plant.robot import IdealRobot
-from needle_plant.tissue import MotionProfile, Tissue, get_preset, rucker_deformation_profiles
+from needle_plant.tissue import (
+    MotionProfile,
+    RuckerDeformationCase,
+    Tissue,
+    get_preset,
+    rucker_deformation_profiles,
+)
 
 __all__ = [
-    'deformation_profiles',
+    'deformation_cases',
     'fallahi_path',
     'make_plant',
     'make_tissue',
@@ -77,8 +83,6 @@ def fallahi_path(scenario: str, *, depth_m: float, k_min_per_m: float) -> Desire
     raise StudyError(f"scenario must be 'straight' or 'obstacle', got {scenario!r}")
 
 
-def deformation_profiles(insertion_duration_s: float = 17.0) -> list[MotionProfile]:
-    """Target motions of Rucker Table III (see needle_plant.tissue for the assumptions)."""
-    return [
-        c.motion for c in rucker_deformation_profiles(insertion_duration_s=insertion_duration_s)
-    ]
+def deformation_cases(insertion_duration_s: float = 17.0) -> list[RuckerDeformationCase]:
+    """Rucker Table III: paper numbers and the assumed target motions (see needle_plant.tissue)."""
+    return rucker_deformation_profiles(insertion_duration_s=insertion_duration_s)

@@ -33,7 +33,6 @@ __all__ = [
     'sigma',
     'switching_function',
     'tip_error',
-    'torus_condition',
 ]
 
 
@@ -110,27 +109,6 @@ def switching_function(sig: ArrayLike, epsilon_rad: float = 0.0) -> NDArray[np.f
     if epsilon_rad > 0.0:
         return np.where(np.abs(s) <= epsilon_rad, s / epsilon_rad, np.sign(s))  # Rucker eq. (19)
     return np.sign(s)  # Rucker eq. (5)
-
-
-def torus_condition(e: ArrayLike, k: ArrayLike) -> bool | NDArray[np.bool_]:
-    """True where the target is on or outside the horn torus of radius 1/k, Rucker eq. (6).
-
-    Such a target is reachable from the current tip pose by the ideal law.
-
-    Args:
-        e: error in the tip frame [m], shape (..., 3).
-        k: curvature [1/m], > 0, broadcast against e[..., 0].
-    """
-    e = np.asarray(e, dtype=float)
-    k = np.asarray(k, dtype=float)
-    if e.shape[-1:] != (3,):
-        raise ControllerInputError(f'e must have shape (..., 3), got {e.shape}')
-    if np.any(~(k > 0.0)):
-        raise ControllerInputError(f'k must be > 0 1/m, got {k.tolist()}')
-    r = 1.0 / k
-    rho = np.hypot(e[..., 0], e[..., 1])
-    ok = (rho - r) ** 2 + e[..., 2] ** 2 >= r * r  # Rucker eq. (6)
-    return bool(ok) if ok.ndim == 0 else ok
 
 
 def rucker_sign_law_batch(

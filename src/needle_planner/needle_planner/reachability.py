@@ -22,15 +22,12 @@ Units: metres, 1/m; the torus margin is in m^2.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from needle_planner.errors import PlanningError, UnreachableTargetError
 
 __all__ = [
-    'RUCKER_DEFORMATION_TABLE',
     'RUCKER_LIVER_RADIUS_OF_CURVATURE_M',
     'RUCKER_LIVER_TARGETS_M',
     'RUCKER_LIVER_TARGETS_MM',
@@ -41,7 +38,6 @@ __all__ = [
     'RUCKER_PHANTOM_TARGETS_MM',
     'RUCKER_PHANTOM_TIP_ERRORS_M',
     'RUCKER_PHANTOM_TIP_ERRORS_MM',
-    'DeformationTrial',
     'check_target',
     'is_reachable',
     'required_curvature',
@@ -88,33 +84,8 @@ RUCKER_PHANTOM_RADIUS_OF_CURVATURE_M = 0.128
 RUCKER_LIVER_RADIUS_OF_CURVATURE_M = 0.40
 
 
-class DeformationTrial(NamedTuple):
-    """One row of Rucker Table III (tip errors with tissue deformation), as printed in mm.
-
-    Unpacks as (target_displacement_mm, tip_error_mm); the trial number is the row index + 1.
-    """
-
-    target_displacement_mm: float
-    tip_error_mm: float
-
-    @property
-    def target_displacement_m(self) -> float:
-        """Target displacement during the insertion [m]."""
-        return self.target_displacement_mm * 1e-3
-
-    @property
-    def tip_error_m(self) -> float:
-        """Final tip error [m]."""
-        return self.tip_error_mm * 1e-3
-
-
-# Rucker Table III.
-RUCKER_DEFORMATION_TABLE: tuple[DeformationTrial, ...] = (
-    DeformationTrial(9.1, 1.4),
-    DeformationTrial(6.5, 0.7),
-    DeformationTrial(11.3, 1.3),
-    DeformationTrial(10.3, 0.9),
-)
+# Rucker Table III (moving targets) lives with the target motion it describes:
+# needle_plant.tissue.rucker_deformation_profiles().
 
 
 def _pose(

@@ -98,8 +98,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
         zip(reach.RUCKER_PHANTOM_TARGETS_MM, reach.RUCKER_PHANTOM_TIP_ERRORS_MM, strict=True)
     )
     liver = list(zip(reach.RUCKER_LIVER_TARGETS_MM, reach.RUCKER_LIVER_TIP_ERRORS_MM, strict=True))
-    deformation = reach.RUCKER_DEFORMATION_TABLE
-    profiles = builders.deformation_profiles()
+    profiles = builders.deformation_cases()
     total = (len(phantom) if 1 in tables else 0) + (len(liver) if 2 in tables else 0)
     total += len(profiles) if 3 in tables else 0
     out: dict[str, Any] = {
@@ -133,15 +132,16 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
                 )
                 advance()
         if 3 in tables:
-            for i, (profile, trial) in enumerate(zip(profiles, deformation, strict=True)):
-                disp_mm, paper_err = trial.target_displacement_mm, trial.tip_error_mm
+            for i, case in enumerate(profiles):
+                disp_mm = case.target_displacement_m * 1e3
+                paper_err = case.paper_tip_error_m * 1e3
                 rng = np.random.default_rng([args.seed, 3, i])
                 r = hit_target(
                     'rucker_phantom',
                     DEFORMATION_TARGET_M,
                     rng,
                     inhomogeneity=args.inhomogeneity,
-                    motion=profile,
+                    motion=case.motion,
                 )
                 runs['deformation'].append(r)
                 moved = float(np.linalg.norm(r.desired_m[-1] - DEFORMATION_TARGET_M) * 1e3)
@@ -194,12 +194,11 @@ def _print(console: Console, out: dict[str, Any]) -> None:
     rows = out['deformation']
     if rows:
         table = Table(title='Rucker Table III: moving targets [mm]')
-        for col in ('#', 'displacement paper', 'displacement ours', 'error paper', 'error ours'):
+        for col in ('#', 'target moved by', 'tip error paper', 'tip error ours'):
             table.add_column(col, justify='right')
         for i, row in enumerate(rows, 1):
             table.add_row(
                 str(i),
-                f'{row["paper_target_displacement_mm"]:.1f}',
                 f'{row["target_displacement_mm"]:.1f}',
                 f'{row["paper_tip_error_mm"]:.1f}',
                 f'{row["tip_error_mm"]:.2f}',
