@@ -182,3 +182,26 @@ def test_bad_table_choice_is_an_error_not_a_traceback(tmp_path):
     assert out.returncode == 2
     assert '--tables expects numbers from 1,2,3' in out.stdout + out.stderr
     assert 'Traceback' not in out.stdout + out.stderr
+
+
+def test_fallahi_table2_does_not_depend_on_worker_count(tmp_path):
+    outs = []
+    for workers in ('1', '2'):
+        js = tmp_path / f'w{workers}.json'
+        out = needle(
+            'study',
+            'fallahi-table2',
+            '--trials',
+            '1',
+            '--workers',
+            workers,
+            '--no-plots',
+            '--json',
+            str(js),
+            '--seed',
+            '9',
+            cwd=tmp_path,
+        )
+        assert out.returncode == 0, out.stderr
+        outs.append(json.loads(js.read_text())['cases'])
+    assert outs[0] == outs[1]
