@@ -14,7 +14,6 @@ venv: $(STAMP)
 $(STAMP): requirements.txt $(foreach p,$(PKGS),src/$(p)/setup.py)
 	$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "needle-steering needs Python >= 3.11, found " + sys.version.split()[0])'
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-build-isolation --no-deps $(foreach p,$(PKGS),-e src/$(p))
 	touch $(STAMP)

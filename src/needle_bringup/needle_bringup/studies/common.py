@@ -8,7 +8,7 @@ import math
 import multiprocessing
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
@@ -28,7 +28,9 @@ from needle_bringup.errors import StudyError
 
 __all__ = [
     'add_common_arguments',
+    'finish',
     'output_dir',
+    'positive_float',
     'positive_int',
     'progress',
     'write_json',
@@ -80,6 +82,34 @@ def output_dir(args: argparse.Namespace, study: str) -> Path:
     except OSError as err:
         raise StudyError(f'cannot create output folder {out}: {err.strerror}') from err
     return out
+
+
+def finish(
+    args: argparse.Namespace,
+    console: Console,
+    study: str,
+    result: dict[str, Any],
+    plot: Callable[[Path], list[Path]],
+) -> dict[str, Any]:
+    """The common end of a study: plots into the output folder (unless --no-plots), then JSON."""
+    if not args.no_plots:
+        result['plots'] = [str(p) for p in plot(output_dir(args, study))]
+        console.print('plots: ' + ', '.join(result['plots']))
+    if args.json:
+        write_json(args.json, result)
+        console.print(f'json: {args.json}')
+    return result
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number > 0, got {text!r}') from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f'must be > 0, got {text}')
+    return value
 
 
 def _clean(obj: Any) -> Any:

@@ -97,14 +97,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
         )
     result = {'study': NAME, 'seed': args.seed, 'cases': cases_out}
     _print_table(console, cases_out)
-    if not args.no_plots:
-        out = common.output_dir(args, NAME)
-        result['plots'] = [str(p) for p in _plot(runs, out)]
-        console.print('plots: ' + ', '.join(result['plots']))
-    if args.json:
-        common.write_json(args.json, result)
-        console.print(f'json: {args.json}')
-    return result
+    return common.finish(args, console, NAME, result, lambda folder: _plot(runs, folder))
 
 
 def _print_table(console: Console, cases_out: list[dict[str, Any]]) -> None:

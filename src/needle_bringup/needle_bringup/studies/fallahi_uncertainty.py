@@ -120,14 +120,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
         'largest for the smallest k.'
     )
     result = {'study': NAME, 'seed': args.seed, 'noisy': bool(args.noisy), 'cases': rows}
-    if not args.no_plots:
-        out = common.output_dir(args, NAME)
-        result['plots'] = [str(p) for p in _plot(runs, rows, out)]
-        console.print('plots: ' + ', '.join(result['plots']))
-    if args.json:
-        common.write_json(args.json, result)
-        console.print(f'json: {args.json}')
-    return result
+    return common.finish(args, console, NAME, result, lambda folder: _plot(runs, rows, folder))
 
 
 def _plot(runs, rows, out) -> list:

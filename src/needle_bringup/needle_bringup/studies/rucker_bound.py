@@ -215,19 +215,16 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
     table.add_row('beta_1 at lam_bar = 40', '0.0085', f'{float(error_bound(40.0)):.4f}')
     table.add_row('wall time [s]', '-', f'{wall:.2f}')
     console.print(table)
-    if not args.no_plots:
-        out = common.output_dir(args, NAME)
-        path = out / 'rucker_bound.png'
-        _plot(cases.lam_bar, dimless, path)
-        result['plots'] = [str(path)]
-        console.print(f'plot: {path}')
-    if args.json:
-        common.write_json(args.json, result)
-        console.print(f'json: {args.json}')
-    return result
+    return common.finish(
+        args,
+        console,
+        NAME,
+        result,
+        lambda folder: [_plot(cases.lam_bar, dimless, folder / 'rucker_bound.png')],
+    )
 
 
-def _plot(lam_bar, dimless, path) -> None:
+def _plot(lam_bar, dimless, path):
     plt = common.plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     grid = np.linspace(1.05, LAM_BAR_MAX, 400)
@@ -241,3 +238,4 @@ def _plot(lam_bar, dimless, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return path

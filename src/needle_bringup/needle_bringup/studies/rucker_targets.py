@@ -156,14 +156,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
                 )
                 advance()
     _print(console, out)
-    if not args.no_plots:
-        folder = common.output_dir(args, NAME)
-        out['plots'] = [str(p) for p in _plot(runs, folder)]
-        console.print('plots: ' + ', '.join(out['plots']))
-    if args.json:
-        common.write_json(args.json, out)
-        console.print(f'json: {args.json}')
-    return out
+    return common.finish(args, console, NAME, out, lambda folder: _plot(runs, folder))
 
 
 def _print(console: Console, out: dict[str, Any]) -> None:

@@ -38,26 +38,16 @@ LAMBDA2_RADPS = 2.0 * math.pi
 K_FIG3_PER_M = 10.0
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number > 0, got {text!r}') from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f'must be > 0, got {text}')
-    return v
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--duration',
-        type=_positive_float,
+        type=common.positive_float,
         default=25.0,
         help='simulated seconds of the eq. (23) spiral (default 25, as in the paper)',
     )
     parser.add_argument(
         '--dt',
-        type=_positive_float,
+        type=common.positive_float,
         default=1e-4,
         help='control period of the Fig. 3 simulation [s] (default 1e-4)',
     )
@@ -180,14 +170,9 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
             )
         console.print(ht)
     out = {'study': NAME, 'seed': args.seed, 'spiral': spiral_out, 'helices': helices}
-    if not args.no_plots:
-        folder = common.output_dir(args, NAME)
-        out['plots'] = [str(_plot(r.t_s, err, frac, bound_m, folder))]
-        console.print('plots: ' + ', '.join(out['plots']))
-    if args.json:
-        common.write_json(args.json, out)
-        console.print(f'json: {args.json}')
-    return out
+    return common.finish(
+        args, console, NAME, out, lambda folder: [_plot(r.t_s, err, frac, bound_m, folder)]
+    )
 
 
 def _growth_fraction(err, frac, bound_m) -> float | None:
