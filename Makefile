@@ -6,16 +6,25 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 PKGS   := needle_plant needle_tracker needle_planner needle_controller needle_bringup
 STAMP  := $(VENV)/.installed
+# rclpy_zenoh is installed only where no real rclpy is importable (a sourced ROS 2 Jazzy
+# puts its rclpy on PYTHONPATH, which the venv's python sees too).
+HAVE_ROS_RCLPY := $(PY) -c "import rclpy, sys; sys.exit('rclpy_zenoh' in rclpy.__file__)"
 
 .PHONY: demo test lint bench venv clean
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt $(foreach p,$(PKGS),src/$(p)/setup.py)
+$(STAMP): requirements.txt $(foreach p,$(PKGS),src/$(p)/setup.py) src/rclpy_zenoh/pyproject.toml
 	$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "needle-steering needs Python >= 3.11, found " + sys.version.split()[0])'
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-build-isolation --no-deps $(foreach p,$(PKGS),-e src/$(p))
+	@if $(HAVE_ROS_RCLPY) 2>/dev/null; then \
+	  echo "ROS 2 rclpy found: $$($(PY) -c 'import rclpy; print(rclpy.__file__)'); not installing rclpy_zenoh"; \
+	else \
+	  $(PY) -m pip install --quiet --no-build-isolation --no-deps \
+	    --config-settings editable_mode=compat -e src/rclpy_zenoh; \
+	fi
 	touch $(STAMP)
 
 demo: $(STAMP)
