@@ -1,0 +1,364 @@
+"""Zenoh sessions for nodes, the router configuration and the embedded router.
+
+Node sessions follow rmw_zenoh's defaults (peer mode, connect ``tcp/localhost:7447``, listen
+``tcp/localhost:0``, multicast scouting off, gossip scouting on, timestamping on). Peers only
+find each other through a router, so one must run: ``python -m rclpy_zenoh.router`` (our
+``rmw_zenohd``) or a real ``ros2 run rmw_zenoh_cpp rmw_zenohd``.
+
+Environment variables (as rmw_zenoh reads them):
+
+- ``ROS_DOMAIN_ID``: integer 0..232, default 0 when unset or empty; anything else is a
+  ``ValueError`` naming the value.
+- ``ZENOH_SESSION_CONFIG_URI`` / ``ZENOH_ROUTER_CONFIG_URI``: a JSON5 config file that
+  replaces the default session / router configuration.
+- ``ZENOH_CONFIG_OVERRIDE``: ``'key=json5;key2=json5'``, applied last to both configurations
+  (for example ``connect/endpoints=["tcp/127.0.0.1:7500"]``).
+- ``ZENOH_ROUTER_CHECK_ATTEMPTS``: how many times (one second apart) :func:`ensure_router`
+  looks for a router before starting an embedded one: unset or empty means 1; ``0`` means
+  wait until one answers; a negative value skips the check (and never embeds a router).
+
+Embedded router ownership, plainly: when :func:`ensure_router` finds no router it opens a
+zenoh session in router mode INSIDE THE CALLING PROCESS, listening on the node sessions'
+connect endpoint (``tcp/localhost:7447`` by default, so loopback only). That process owns
+it: it lives until :meth:`EmbeddedRouter.close` or until the process exits (an ``atexit``
+hook closes it). When the owning process exits, every peer that connected to it loses its
+router: already established peer-to-peer links may keep carrying data for a while, but no
+new node can discover anyone, and the other processes do NOT start a replacement router on
+their own (only a later :func:`ensure_router` call, e.g. a new ``rclpy.init``, does). For a
+graph that outlives any single node, run ``python -m rclpy_zenoh.router`` yourself.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import json
+import logging
+import os
+import threading
+import time
+from dataclasses import dataclass, field
+
+import zenoh
+
+__all__ = [
+    'DEFAULT_CONNECT_ENDPOINT',
+    'DEFAULT_PEER_LISTEN_ENDPOINT',
+    'DEFAULT_ROUTER_LISTEN_ENDPOINT',
+    'MAX_DOMAIN_ID',
+    'EmbeddedRouter',
+    'SessionConfigError',
+    'apply_config_override',
+    'config_endpoints',
+    'domain_id',
+    'embedded_router',
+    'ensure_router',
+    'open_session',
+    'parse_config_override',
+    'router_answers',
+    'router_check_attempts',
+    'router_config',
+    'session_config',
+]
+
+_log = logging.getLogger(__name__)
+
+DEFAULT_CONNECT_ENDPOINT = 'tcp/localhost:7447'
+DEFAULT_PEER_LISTEN_ENDPOINT = 'tcp/localhost:0'
+DEFAULT_ROUTER_LISTEN_ENDPOINT = 'tcp/127.0.0.1:7447'
+# rcl's limit for ROS_DOMAIN_ID (the largest value valid for every DDS port mapping).
+MAX_DOMAIN_ID = 232
+ROUTER_CHECK_INTERVAL_S = 1.0
+
+ENV_DOMAIN_ID = 'ROS_DOMAIN_ID'
+ENV_SESSION_CONFIG_URI = 'ZENOH_SESSION_CONFIG_URI'
+ENV_ROUTER_CONFIG_URI = 'ZENOH_ROUTER_CONFIG_URI'
+ENV_CONFIG_OVERRIDE = 'ZENOH_CONFIG_OVERRIDE'
+ENV_ROUTER_CHECK_ATTEMPTS = 'ZENOH_ROUTER_CHECK_ATTEMPTS'
+
+
+class SessionConfigError(ValueError):
+    """A Zenoh/ROS environment setting or configuration file is invalid."""
+
+
+def domain_id() -> int:
+    """Return ROS_DOMAIN_ID (default 0), validated to be an integer in 0..232."""
+    raw = os.environ.get(ENV_DOMAIN_ID, '').strip()
+    if not raw:
+        return 0
+    try:
+        value = int(raw, 10)
+    except ValueError as err:
+        raise SessionConfigError(
+            f'ROS_DOMAIN_ID must be an integer in 0..{MAX_DOMAIN_ID}, got {raw!r}'
+        ) from err
+    if not 0 <= value <= MAX_DOMAIN_ID:
+        raise SessionConfigError(
+            f'ROS_DOMAIN_ID must be an integer in 0..{MAX_DOMAIN_ID}, got {raw!r}'
+        )
+    return value
+
+
+def _split_top_level(text: str, sep: str) -> list[str]:
+    """Split on `sep` outside quotes and brackets, so JSON5 values may contain it."""
+    parts: list[str] = []
+    depth = 0
+    quote = ''
+    escaped = False
+    start = 0
+    for i, ch in enumerate(text):
+        if quote:
+            if escaped:
+                escaped = False
+            elif ch == '\\':
+                escaped = True
+            elif ch == quote:
+                quote = ''
+        elif ch in '"\'':
+            quote = ch
+        elif ch in '[{':
+            depth += 1
+        elif ch in ']}':
+            depth -= 1
+        elif ch == sep and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    return parts
+
+
+def parse_config_override(text: str) -> list[tuple[str, str]]:
+    """Parse ZENOH_CONFIG_OVERRIDE text ``'key=json5;key2=json5'`` into (key, json5) pairs.
+
+    Empty items (e.g. a trailing ``;``) are ignored. Raises SessionConfigError naming the
+    offending item when an item has no ``=``, an empty key or an empty value.
+    """
+    pairs: list[tuple[str, str]] = []
+    for item in _split_top_level(text, ';'):
+        item = item.strip()
+        if not item:
+            continue
+        key, eq, value = item.partition('=')
+        key = key.strip().strip('/')
+        value = value.strip()
+        if not eq or not key or not value:
+            raise SessionConfigError(
+                f'invalid ZENOH_CONFIG_OVERRIDE item {item!r}: expected key=json5_value '
+                f"(items separated by ';'), in {text!r}"
+            )
+        pairs.append((key, value))
+    return pairs
+
+
+def apply_config_override(config: zenoh.Config, text: str | None = None) -> zenoh.Config:
+    """Apply ZENOH_CONFIG_OVERRIDE (or `text`) to `config` in place and return it."""
+    if text is None:
+        text = os.environ.get(ENV_CONFIG_OVERRIDE, '')
+    for key, value in parse_config_override(text):
+        try:
+            config.insert_json5(key, value)
+        except Exception as err:  # zenoh raises ZError for unknown keys / bad JSON5
+            raise SessionConfigError(
+                f'ZENOH_CONFIG_OVERRIDE: cannot set {key!r} to {value!r}: {err}'
+            ) from err
+    return config
+
+
+def _config_from_file(env_name: str) -> zenoh.Config | None:
+    path = os.environ.get(env_name, '').strip()
+    if not path:
+        return None
+    if not os.path.isfile(path):
+        raise SessionConfigError(f'{env_name} points to {path!r}, which is not a file')
+    try:
+        return zenoh.Config.from_file(path)
+    except Exception as err:
+        raise SessionConfigError(f'{env_name}: cannot load Zenoh config {path!r}: {err}') from err
+
+
+def _insert(config: zenoh.Config, key: str, value: object) -> None:
+    config.insert_json5(key, json.dumps(value))
+
+
+def session_config() -> zenoh.Config:
+    """Return the zenoh.Config for a node session (rmw_zenoh defaults + env overrides)."""
+    config = _config_from_file(ENV_SESSION_CONFIG_URI)
+    if config is None:
+        config = zenoh.Config()
+        _insert(config, 'mode', 'peer')
+        _insert(config, 'connect/endpoints', [DEFAULT_CONNECT_ENDPOINT])
+        _insert(config, 'listen/endpoints', [DEFAULT_PEER_LISTEN_ENDPOINT])
+        _insert(config, 'scouting/multicast/enabled', False)
+        _insert(config, 'scouting/gossip/enabled', True)
+        _insert(config, 'timestamping/enabled', True)
+    return apply_config_override(config)
+
+
+def router_config(listen: str | list[str] | None = None) -> zenoh.Config:
+    """Return the zenoh.Config for a router (``tcp/127.0.0.1:7447`` unless told otherwise).
+
+    Args:
+        listen: endpoint(s) to listen on; replaces the file's / default listen endpoints and
+            wins over ZENOH_CONFIG_OVERRIDE.
+    """
+    config = _config_from_file(ENV_ROUTER_CONFIG_URI)
+    if config is None:
+        config = zenoh.Config()
+        _insert(config, 'mode', 'router')
+        _insert(config, 'listen/endpoints', [DEFAULT_ROUTER_LISTEN_ENDPOINT])
+        _insert(config, 'connect/endpoints', [])
+        _insert(config, 'scouting/multicast/enabled', False)
+        _insert(config, 'scouting/gossip/enabled', True)
+        _insert(config, 'timestamping/enabled', True)
+    apply_config_override(config)
+    _insert(config, 'mode', 'router')
+    if listen is not None:
+        endpoints = [listen] if isinstance(listen, str) else list(listen)
+        _insert(config, 'listen/endpoints', endpoints)
+    # A router must not dial its own listen endpoint (an override written for node sessions,
+    # connect/endpoints=[<router>], is commonly set in the same environment).
+    listening = set(config_endpoints(config, 'listen/endpoints'))
+    connect = config_endpoints(config, 'connect/endpoints')
+    if listening.intersection(connect):
+        _insert(config, 'connect/endpoints', [e for e in connect if e not in listening])
+    return config
+
+
+def config_endpoints(config: zenoh.Config, key: str) -> list[str]:
+    """Endpoints under `key` (a list, or a per-mode dict: the router/peer entry)."""
+    value = json.loads(config.get_json(key))
+    if isinstance(value, dict):
+        mode = json.loads(config.get_json('mode')) or 'peer'
+        value = value.get(mode, [])
+    return [str(e) for e in value or []]
+
+
+def router_check_attempts() -> int:
+    """ZENOH_ROUTER_CHECK_ATTEMPTS: 1 when unset; 0 waits forever; negative skips the check."""
+    raw = os.environ.get(ENV_ROUTER_CHECK_ATTEMPTS, '').strip()
+    if not raw:
+        return 1
+    try:
+        return int(raw, 10)
+    except ValueError as err:
+        raise SessionConfigError(
+            f'ZENOH_ROUTER_CHECK_ATTEMPTS must be an integer, got {raw!r}'
+        ) from err
+
+
+def _probe_config(connect: list[str] | None) -> zenoh.Config:
+    config = session_config()
+    _insert(config, 'mode', 'peer')
+    if connect is not None:
+        _insert(config, 'connect/endpoints', list(connect))
+    # The probe must not become a rendezvous point itself.
+    _insert(config, 'listen/endpoints', [])
+    _insert(config, 'scouting/gossip/enabled', False)
+    return config
+
+
+def router_answers(timeout_s: float = 1.0, connect: list[str] | str | None = None) -> bool:
+    """Return True when a Zenoh router answers on the session connect endpoint(s).
+
+    Opens a short-lived peer session (no listener) and polls ``session.info.routers_zid()``
+    until `timeout_s` (seconds) has passed.
+
+    Args:
+        timeout_s: overall time budget in seconds.
+        connect: endpoint(s) to probe instead of those of :func:`session_config`.
+    """
+    if isinstance(connect, str):
+        connect = [connect]
+    deadline = time.monotonic() + max(0.0, timeout_s)
+    session = zenoh.open(_probe_config(connect))
+    try:
+        while True:
+            if list(session.info.routers_zid()):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.02)
+    finally:
+        session.close()
+
+
+@dataclass
+class EmbeddedRouter:
+    """A router-mode zenoh session owned by this process (see the module docstring)."""
+
+    session: zenoh.Session
+    endpoints: list[str] = field(default_factory=list)
+
+    def close(self) -> None:
+        """Close the router; peers connected to it lose their router."""
+        global _embedded
+        with _lock:
+            if _embedded is self:
+                _embedded = None
+        if not self.session.is_closed():
+            self.session.close()
+
+
+_lock = threading.Lock()
+_embedded: EmbeddedRouter | None = None
+
+
+def embedded_router() -> EmbeddedRouter | None:
+    """The embedded router this process started, if any."""
+    return _embedded
+
+
+def _close_embedded_at_exit() -> None:
+    router = _embedded
+    if router is not None:
+        # At interpreter shutdown there is nobody left to report a close error to.
+        with contextlib.suppress(Exception):
+            router.close()
+
+
+atexit.register(_close_embedded_at_exit)
+
+
+def ensure_router() -> EmbeddedRouter | None:
+    """Make sure a router answers; start one in THIS process when none does.
+
+    Follows ZENOH_ROUTER_CHECK_ATTEMPTS (see the module docstring). When no router answers,
+    opens a router-mode session listening on the node sessions' connect endpoint(s)
+    (ZENOH_ROUTER_CONFIG_URI replaces that configuration). Returns the EmbeddedRouter when
+    this process owns one (also when started by an earlier call), otherwise None (a router
+    answers, the check is disabled, or another process won the race for the port).
+    """
+    global _embedded
+    with _lock:
+        if _embedded is not None:
+            return _embedded
+        attempts = router_check_attempts()
+        if attempts < 0:
+            return None
+        tried = 0
+        while True:
+            if router_answers(ROUTER_CHECK_INTERVAL_S):
+                return None
+            tried += 1
+            if attempts and tried >= attempts:
+                break
+        if os.environ.get(ENV_ROUTER_CONFIG_URI, '').strip():
+            config = router_config()
+        else:
+            config = router_config(listen=config_endpoints(session_config(), 'connect/endpoints'))
+        endpoints = config_endpoints(config, 'listen/endpoints')
+        try:
+            session = zenoh.open(config)
+        except Exception as err:
+            # Most often another process bound the port between our check and now.
+            _log.warning('could not start an embedded Zenoh router on %s: %s', endpoints, err)
+            return None
+        _embedded = EmbeddedRouter(session=session, endpoints=endpoints)
+        _log.info('no Zenoh router answered: started an embedded router on %s', endpoints)
+        return _embedded
+
+
+def open_session(config: zenoh.Config | None = None) -> zenoh.Session:
+    """ensure_router(), then open a node session (`config` defaults to session_config())."""
+    ensure_router()
+    return zenoh.open(config if config is not None else session_config())

@@ -1,0 +1,182 @@
+"""Shared fixtures for the rclpy_zenoh tests: a private Zenoh router and a private ROS env.
+
+- ``zenoh_router`` (session scope): ``python -m rclpy_zenoh.router`` on a free loopback port;
+  yields a :class:`RouterInfo` (``endpoint``, ``port``, ``process``).
+- ``ros_env`` (function scope): a full environment dict (a copy of ``os.environ``) with
+  ``ZENOH_CONFIG_OVERRIDE`` pointing node sessions at that router, a ROS_DOMAIN_ID unique
+  within the test run, and ``ZENOH_ROUTER_CHECK_ATTEMPTS=-1`` (the router is known to run, so
+  no process embeds one of its own). Also applied to ``os.environ`` for in-process use; pass
+  it as ``env=`` to subprocesses.
+- ``spawn``: start a process (e.g. a script from :data:`FIXTURES_DIR`) that is killed and
+  reaped at teardown, whatever the test's outcome.
+- ``fixture_script(name)``: absolute path of a script under ``tests/rclpy_zenoh/fixtures``.
+- ``read_line(proc, timeout_s=10.0)``: the next stdout line of a ``spawn``-ed process
+  (stripped), failing the test on timeout or EOF.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import os
+import queue
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+FIXTURES_DIR = Path(__file__).resolve().parent / 'fixtures'
+ROUTER_START_TIMEOUT_S = 15.0
+PROCESS_KILL_TIMEOUT_S = 5.0
+
+# Domain ids unique within one pytest run; runs do not share routers, so runs cannot clash.
+_domain_ids = itertools.count(1)
+
+
+@dataclass(frozen=True)
+class RouterInfo:
+    """The private router of this test session."""
+
+    endpoint: str
+    port: int
+    process: subprocess.Popen
+
+
+def _free_loopback_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return int(sock.getsockname()[1])
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.kill()
+    with contextlib.suppress(subprocess.TimeoutExpired):  # a process stuck in the kernel
+        proc.wait(timeout=PROCESS_KILL_TIMEOUT_S)
+    for stream in (proc.stdout, proc.stderr, proc.stdin):
+        if stream is not None:
+            stream.close()
+
+
+def _clean_env() -> dict[str, str]:
+    env = dict(os.environ)
+    for name in ('ZENOH_SESSION_CONFIG_URI', 'ZENOH_ROUTER_CONFIG_URI', 'ZENOH_CONFIG_OVERRIDE'):
+        env.pop(name, None)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+@pytest.fixture(scope='session')
+def zenoh_router() -> Iterator[RouterInfo]:
+    """Start a private router on a free loopback port; kill it at the end of the session."""
+    from rclpy_zenoh.session import router_answers
+
+    last_error = ''
+    for _ in range(3):  # the free port may be taken between probe and bind
+        port = _free_loopback_port()
+        endpoint = f'tcp/127.0.0.1:{port}'
+        proc = subprocess.Popen(
+            [sys.executable, '-m', 'rclpy_zenoh.router', '--listen', endpoint],
+            env=_clean_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
+        deadline = time.monotonic() + ROUTER_START_TIMEOUT_S
+        while proc.poll() is None and time.monotonic() < deadline:
+            if router_answers(0.5, connect=endpoint):
+                break
+        else:
+            if proc.poll() is None:
+                last_error = f'no answer on {endpoint} within {ROUTER_START_TIMEOUT_S} s'
+                _stop(proc)
+            else:
+                _, err = proc.communicate(timeout=PROCESS_KILL_TIMEOUT_S)
+                last_error = err.decode(errors='replace')
+            continue
+        try:
+            yield RouterInfo(endpoint=endpoint, port=port, process=proc)
+        finally:
+            _stop(proc)
+        return
+    pytest.fail(f'the private Zenoh router did not start: {last_error}')
+
+
+@pytest.fixture
+def ros_env(zenoh_router: RouterInfo, monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """Environment for nodes on the private router and a private ROS_DOMAIN_ID."""
+    env = _clean_env()
+    env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["{zenoh_router.endpoint}"]'
+    env['ROS_DOMAIN_ID'] = str(next(_domain_ids) % 232 + 1)
+    env['ZENOH_ROUTER_CHECK_ATTEMPTS'] = '-1'
+    for name in ('ZENOH_SESSION_CONFIG_URI', 'ZENOH_ROUTER_CONFIG_URI'):
+        monkeypatch.delenv(name, raising=False)
+    for name in ('ZENOH_CONFIG_OVERRIDE', 'ROS_DOMAIN_ID', 'ZENOH_ROUTER_CHECK_ATTEMPTS'):
+        monkeypatch.setenv(name, env[name])
+    return env
+
+
+@pytest.fixture
+def fixture_script() -> Callable[[str], str]:
+    """Return a function mapping a script name to its path under tests/rclpy_zenoh/fixtures."""
+
+    def _path(name: str) -> str:
+        path = FIXTURES_DIR / name
+        if not path.is_file():
+            raise FileNotFoundError(f'no fixture script {name!r} in {FIXTURES_DIR}')
+        return str(path)
+
+    return _path
+
+
+@pytest.fixture
+def spawn() -> Iterator[Callable[..., subprocess.Popen]]:
+    """Start processes that are killed (SIGKILL) and reaped at teardown.
+
+    ``spawn(args, env=..., **popen_kwargs)``; stdout/stderr default to pipes (text mode).
+    A first element ending in ``.py`` is run with this interpreter.
+    """
+    procs: list[subprocess.Popen] = []
+
+    def _spawn(
+        args: Sequence[str], env: dict[str, str] | None = None, **kwargs
+    ) -> subprocess.Popen:
+        argv = list(args)
+        if argv and argv[0].endswith('.py'):
+            argv.insert(0, sys.executable)
+        kwargs.setdefault('stdout', subprocess.PIPE)
+        kwargs.setdefault('stderr', subprocess.PIPE)
+        kwargs.setdefault('text', True)
+        proc = subprocess.Popen(argv, env=env, **kwargs)
+        procs.append(proc)
+        return proc
+
+    try:
+        yield _spawn
+    finally:
+        for proc in procs:
+            _stop(proc)
+
+
+@pytest.fixture
+def read_line() -> Callable[..., str]:
+    """Return ``read_line(proc, timeout_s=10.0) -> str`` (stdout of a text-mode process)."""
+
+    def _read(proc: subprocess.Popen, timeout_s: float = 10.0) -> str:
+        lines: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=lambda: lines.put(proc.stdout.readline()), daemon=True).start()
+        try:
+            line = lines.get(timeout=timeout_s)
+        except queue.Empty:
+            pytest.fail(f'no output line from {proc.args} within {timeout_s} s')
+        if not line:
+            err = proc.stderr.read() if proc.stderr and proc.poll() is not None else ''
+            pytest.fail(f'{proc.args} closed stdout (exit {proc.poll()}): {err}')
+        return line.strip()
+
+    return _read
