@@ -7,7 +7,7 @@ raises from its C extension (``UnknownROSArgsError``, ``InvalidHandle``, ``RCLEr
 defined here so that every module can raise it without import cycles and re-exported there.
 """
 
-# ruff: noqa: N818  (the class names are rclpy's public API)
+
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any

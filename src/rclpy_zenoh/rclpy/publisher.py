@@ -1,0 +1,119 @@
+"""rclpy.publisher.Publisher: CDR samples with the rmw_zenoh attachment on a data key."""
+
+from __future__ import annotations
+
+import itertools
+import time
+from typing import TYPE_CHECKING, Any
+
+import zenoh
+import zenoh.ext
+
+from rclpy.impl import endpoint as ep
+from rclpy.qos import QoSProfile
+from rclpy_zenoh import typesupport, wire
+
+if TYPE_CHECKING:
+    from rclpy.callback_groups import CallbackGroup
+    from rclpy.node import Node
+
+__all__ = ['Publisher']
+
+
+class Publisher(ep.Endpoint):
+    """Publishes messages of `msg_type` on `topic` (create it with Node.create_publisher).
+
+    Reliable QoS maps to Zenoh reliable with congestion DROP (BLOCK for KEEP_ALL);
+    TRANSIENT_LOCAL keeps the last `depth` samples in an advanced-publisher cache so late
+    subscribers get them.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        msg_type: Any,
+        topic: str,
+        qos_profile: QoSProfile,
+        callback_group: CallbackGroup | None = None,
+        event_callbacks: Any = None,
+    ) -> None:
+        self.msg_type = msg_type
+        self.qos_profile = qos_profile
+        self.callback_group = callback_group
+        self.event_callbacks = event_callbacks
+        self._init_endpoint(node, wire.KIND_PUBLISHER, topic, msg_type, qos_profile)
+        self._serialize = typesupport.serialize
+        self._seq = itertools.count(1)
+        kwargs: dict[str, Any] = {
+            'congestion_control': ep.congestion_control(qos_profile),
+            'reliability': ep.zenoh_reliability(qos_profile),
+        }
+        if ep.is_transient_local(qos_profile):
+            depth = ep.history_depth(qos_profile) or wire.QOS_DEFAULT_DEPTH
+            self._zenoh_entity = zenoh.ext.declare_advanced_publisher(
+                self._session,
+                self._keyexpr,
+                cache=zenoh.ext.CacheConfig(max_samples=depth),
+                publisher_detection=True,
+                **kwargs,
+            )
+        else:
+            self._zenoh_entity = self._session.declare_publisher(self._keyexpr, **kwargs)
+        self._put = self._zenoh_entity.put
+        self._declare_token()
+
+    @property
+    def topic_name(self) -> str:
+        """Fully qualified topic name."""
+        return self._fqn
+
+    @property
+    def topic(self) -> str:
+        """Fully qualified topic name (alias of topic_name)."""
+        return self._fqn
+
+    @property
+    def handle(self) -> Publisher:
+        """Compatibility shim for rclpy's C handle."""
+        return self
+
+    def publish(self, msg: Any) -> None:
+        """Publish an instance of msg_type, or already serialized CDR `bytes`.
+
+        Raises:
+            TypeError: for anything else.
+        """
+        if isinstance(msg, self.msg_type):
+            data = self._serialize(msg)
+        elif isinstance(msg, (bytes, bytearray, memoryview)):
+            data = bytes(msg)
+        else:
+            raise TypeError(f'Expected {self.msg_type}, got {type(msg)}')
+        put = self._put
+        if put is None:
+            from rclpy.exceptions import InvalidHandle
+
+            raise InvalidHandle('cannot use a destroyed publisher')
+        put(data, attachment=wire.pack_attachment(next(self._seq), time.time_ns(), self._gid))
+
+    def get_subscription_count(self) -> int:
+        """Number of subscriptions on this topic in the graph."""
+        return self._node.context._graph().count_subscribers(self._fqn)
+
+    def assert_liveliness(self) -> None:
+        """Liveliness is automatic over Zenoh: nothing to do."""
+
+    def wait_for_all_acked(self, timeout: Any = None) -> bool:
+        """Zenoh has no per-sample acknowledgements: returns True."""
+        return True
+
+    def destroy(self) -> None:
+        """Undeclare the publisher (prefer Node.destroy_publisher)."""
+        self._put = None
+        self._undeclare_endpoint()
+
+    def __enter__(self) -> Publisher:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.destroy()
