@@ -58,9 +58,9 @@ def private_router():
         proc.wait(10)
 
 
-def start(script: str, env) -> subprocess.Popen:
+def start(script: str, env, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, str(PROCS / script)],
+        [sys.executable, str(PROCS / script), *extra],
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
@@ -119,14 +119,14 @@ def rclpy_round_trip(env, iterations: int) -> list[float]:
     return times
 
 
-def raw_round_trip(env, iterations: int) -> list[float]:
+def raw_round_trip(env, iterations: int, *, handoff: bool = False) -> list[float]:
     import zenoh
 
     from geometry_msgs.msg import PoseStamped
     from rclpy_zenoh import session as zsession
     from rclpy_zenoh.typesupport import serialize
 
-    echo = start('raw_echo.py', env)
+    echo = start('raw_echo.py', env, *(['--handoff'] if handoff else []))
     echo.stdout.readline()
     s = zenoh.open(zsession.session_config())
     got = threading.Event()
@@ -212,10 +212,15 @@ def main() -> None:
     args = ap.parse_args()
     with private_router() as env:
         raw = raw_round_trip(env, args.iterations)
+        raw_handoff = raw_round_trip(env, args.iterations, handoff=True)
         ours = rclpy_round_trip(env, args.iterations)
         rm, rp = stats_us(raw)
+        hm, hp = stats_us(raw_handoff)
         om, op = stats_us(ours)
         print(f'round trip PoseStamped, raw zenoh:   median {rm:7.1f} us  p99 {rp:7.1f} us')
+        print(
+            f'  raw zenoh, echo hands off to its main thread: median {hm:7.1f} us  p99 {hp:7.1f} us'
+        )
         print(f'round trip PoseStamped, rclpy_zenoh: median {om:7.1f} us  p99 {op:7.1f} us')
         print(
             f'  overhead ratio (ours / raw): median {om / rm:.2f}x  p99 {op / rp:.2f}x '

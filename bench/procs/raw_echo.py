@@ -1,6 +1,13 @@
-"""Echo for the raw-zenoh baseline: key bench/ping -> bench/pong, payload untouched."""
+"""Echo for the raw-zenoh baseline: key bench/ping -> bench/pong, payload untouched.
 
+With --handoff the zenoh callback only queues the payload and the main thread re-publishes
+it, the thread structure an executor has (callbacks run in spin, not on zenoh's thread).
+"""
+
+import contextlib
+import queue
 import signal
+import sys
 import threading
 
 import zenoh
@@ -14,9 +21,17 @@ def main():
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     s = zenoh.open(zsession.session_config())
     pub = s.declare_publisher('bench/pong')
-    s.declare_subscriber('bench/ping', lambda sample: pub.put(sample.payload.to_bytes()))
-    print('ready', flush=True)
-    stop.wait()
+    if '--handoff' in sys.argv:
+        q: queue.SimpleQueue = queue.SimpleQueue()
+        s.declare_subscriber('bench/ping', lambda sample: q.put(sample.payload.to_bytes()))
+        print('ready', flush=True)
+        while not stop.is_set():
+            with contextlib.suppress(queue.Empty):
+                pub.put(q.get(timeout=0.2))
+    else:
+        s.declare_subscriber('bench/ping', lambda sample: pub.put(sample.payload.to_bytes()))
+        print('ready', flush=True)
+        stop.wait()
     s.close()
 
 
