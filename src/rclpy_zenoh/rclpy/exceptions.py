@@ -7,7 +7,6 @@ raises from its C extension (``UnknownROSArgsError``, ``InvalidHandle``, ``RCLEr
 defined here so that every module can raise it without import cycles and re-exported there.
 """
 
-
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
