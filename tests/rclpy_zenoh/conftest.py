@@ -28,12 +28,14 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 FIXTURES_DIR = Path(__file__).resolve().parent / 'fixtures'
 ROUTER_START_TIMEOUT_S = 15.0
 PROCESS_KILL_TIMEOUT_S = 5.0
+WAIT_LINE_S = 10.0
 
 # Domain ids unique within one pytest run; runs do not share routers, so runs cannot clash.
 _domain_ids = itertools.count(1)
@@ -180,3 +182,47 @@ def read_line() -> Callable[..., str]:
         return line.strip()
 
     return _read
+
+
+@pytest.fixture
+def wait_line() -> Callable[..., str]:
+    """Return ``wait_line(proc, prefix, timeout=10.0)``: the first stdout line with that prefix."""
+
+    def wait_line(proc: subprocess.Popen, prefix: str, timeout: float = WAIT_LINE_S) -> str:
+        """The first stdout line of `proc` starting with `prefix` (fails on timeout or exit)."""
+        lines = getattr(proc, 'lines_queue', None)
+        if lines is None:
+            lines = proc.lines_queue = queue.Queue()
+
+            def pump() -> None:
+                for line in proc.stdout:
+                    lines.put(line)
+                lines.put(None)
+
+            threading.Thread(target=pump, daemon=True).start()
+        deadline = time.monotonic() + timeout
+        while (remaining := deadline - time.monotonic()) > 0:
+            try:
+                line = lines.get(timeout=remaining)
+            except queue.Empty:
+                break
+            if line is None:
+                lines.put(None)
+                break
+            if line.startswith(prefix):
+                return line.strip()
+        pytest.fail(f'no {prefix!r} line from {proc.args} (exit code {proc.poll()})')
+
+    return wait_line
+
+
+@pytest.fixture
+def ctx(ros_env: dict[str, str]) -> Iterator[Any]:
+    """An initialised private context, shut down afterwards."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    yield context
+    context.try_shutdown()

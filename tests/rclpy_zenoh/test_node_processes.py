@@ -2,58 +2,18 @@
 
 from __future__ import annotations
 
-import queue
 import signal
-import subprocess
-import threading
 import time
-from collections.abc import Iterator
 
 import pytest
 
-import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 
 WAIT_S = 10.0
 
 
-def wait_line(proc: subprocess.Popen, prefix: str, timeout: float = WAIT_S) -> str:
-    """The first stdout line of `proc` starting with `prefix` (fails on timeout or exit)."""
-    lines = getattr(proc, 'lines_queue', None)
-    if lines is None:
-        lines = proc.lines_queue = queue.Queue()
-
-        def pump() -> None:
-            for line in proc.stdout:
-                lines.put(line)
-            lines.put(None)
-
-        threading.Thread(target=pump, daemon=True).start()
-    deadline = time.monotonic() + timeout
-    while (remaining := deadline - time.monotonic()) > 0:
-        try:
-            line = lines.get(timeout=remaining)
-        except queue.Empty:
-            break
-        if line is None:
-            lines.put(None)
-            break
-        if line.startswith(prefix):
-            return line.strip()
-    pytest.fail(f'no {prefix!r} line from {proc.args} (exit code {proc.poll()})')
-
-
-@pytest.fixture
-def ctx(ros_env: dict[str, str]) -> Iterator[Context]:
-    """An initialised private context, shut down afterwards."""
-    context = Context()
-    rclpy.init(context=context, args=[])
-    yield context
-    context.try_shutdown()
-
-
-def test_node_params_from_file_and_cli(ros_env, spawn, fixture_script, tmp_path) -> None:
+def test_node_params_from_file_and_cli(wait_line, ros_env, spawn, fixture_script, tmp_path) -> None:
     params = tmp_path / 'params.yaml'
     params.write_text(
         'param_node:\n  ros__parameters:\n    rate: 2.5\n    name: from_file\n'
@@ -97,7 +57,9 @@ def test_node_unknown_ros_args_fail(ros_env, spawn, fixture_script) -> None:
     ('signum', 'expected'),
     [(signal.SIGINT, 'KEYBOARD INTERRUPT'), (signal.SIGTERM, 'EXTERNAL SHUTDOWN')],
 )
-def test_node_signal_shutdown_paths(ros_env, spawn, fixture_script, signum, expected) -> None:
+def test_node_signal_shutdown_paths(
+    wait_line, ros_env, spawn, fixture_script, signum, expected
+) -> None:
     proc = spawn([fixture_script('node_signals.py')], env=ros_env)
     wait_line(proc, 'READY')
     time.sleep(0.2)  # inside spin
@@ -107,7 +69,9 @@ def test_node_signal_shutdown_paths(ros_env, spawn, fixture_script, signum, expe
     assert proc.wait(timeout=WAIT_S) == 0
 
 
-def test_node_killed_process_vanishes_from_graph(ctx, ros_env, spawn, fixture_script) -> None:
+def test_node_killed_process_vanishes_from_graph(
+    wait_line, ctx, ros_env, spawn, fixture_script
+) -> None:
     observer = Node('observer', context=ctx)
     proc = spawn([fixture_script('node_signals.py')], env=ros_env)
     wait_line(proc, 'READY')

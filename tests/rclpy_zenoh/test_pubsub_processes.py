@@ -2,57 +2,16 @@
 
 from __future__ import annotations
 
-import queue
-import subprocess
-import threading
 import time
-from collections.abc import Iterator
 
 import pytest
 
-import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy_zenoh import typesupport
 
 WAIT_S = 10.0
-
-
-def wait_line(proc: subprocess.Popen, prefix: str, timeout: float = WAIT_S) -> str:
-    """The first stdout line of `proc` starting with `prefix` (fails on timeout or exit)."""
-    lines = getattr(proc, 'lines_queue', None)
-    if lines is None:
-        lines = proc.lines_queue = queue.Queue()
-
-        def pump() -> None:
-            for line in proc.stdout:
-                lines.put(line)
-            lines.put(None)
-
-        threading.Thread(target=pump, daemon=True).start()
-    deadline = time.monotonic() + timeout
-    while (remaining := deadline - time.monotonic()) > 0:
-        try:
-            line = lines.get(timeout=remaining)
-        except queue.Empty:
-            break
-        if line is None:
-            lines.put(None)
-            break
-        if line.startswith(prefix):
-            return line.strip()
-    pytest.fail(f'no {prefix!r} line from {proc.args} (exit code {proc.poll()})')
-
-
-@pytest.fixture
-def ctx(ros_env: dict[str, str]) -> Iterator[Context]:
-    """An initialised private context (no signal handlers), shut down afterwards."""
-    context = Context()
-    rclpy.init(context=context, args=[])
-    yield context
-    context.try_shutdown()
 
 
 def spin_until(executor: SingleThreadedExecutor, predicate, timeout: float = WAIT_S) -> bool:
@@ -135,7 +94,7 @@ def test_pubsub_malformed_samples_are_dropped_and_counted(ctx) -> None:
     node.destroy_node()
 
 
-def test_pubsub_transient_local_late_joiner(ctx, ros_env, spawn, fixture_script) -> None:
+def test_pubsub_transient_local_late_joiner(wait_line, ctx, ros_env, spawn, fixture_script) -> None:
     from std_msgs.msg import String
 
     talker = spawn(

@@ -2,55 +2,15 @@
 
 from __future__ import annotations
 
-import queue
-import subprocess
 import threading
 import time
-from collections.abc import Iterator
 
 import pytest
 
-import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 WAIT_S = 10.0
-
-
-def wait_line(proc: subprocess.Popen, prefix: str, timeout: float = WAIT_S) -> str:
-    """The first stdout line of `proc` starting with `prefix` (fails on timeout or exit)."""
-    lines = getattr(proc, 'lines_queue', None)
-    if lines is None:
-        lines = proc.lines_queue = queue.Queue()
-
-        def pump() -> None:
-            for line in proc.stdout:
-                lines.put(line)
-            lines.put(None)
-
-        threading.Thread(target=pump, daemon=True).start()
-    deadline = time.monotonic() + timeout
-    while (remaining := deadline - time.monotonic()) > 0:
-        try:
-            line = lines.get(timeout=remaining)
-        except queue.Empty:
-            break
-        if line is None:
-            lines.put(None)
-            break
-        if line.startswith(prefix):
-            return line.strip()
-    pytest.fail(f'no {prefix!r} line from {proc.args} (exit code {proc.poll()})')
-
-
-@pytest.fixture
-def ctx(ros_env: dict[str, str]) -> Iterator[Context]:
-    """An initialised private context, shut down afterwards."""
-    context = Context()
-    rclpy.init(context=context, args=[])
-    yield context
-    context.try_shutdown()
 
 
 def call(executor: SingleThreadedExecutor, client, request):
@@ -61,7 +21,7 @@ def call(executor: SingleThreadedExecutor, client, request):
     return future.result()
 
 
-def test_services_trigger_and_setbool(ctx, ros_env, spawn, fixture_script) -> None:
+def test_services_trigger_and_setbool(wait_line, ctx, ros_env, spawn, fixture_script) -> None:
     from std_srvs.srv import SetBool, Trigger
 
     server = spawn([fixture_script('node_service.py')], env=ros_env)
@@ -130,7 +90,7 @@ def test_services_in_process_call_without_executor(ctx) -> None:
 
 
 def test_services_parameter_services_from_another_process(
-    ctx, ros_env, spawn, fixture_script
+    wait_line, ctx, ros_env, spawn, fixture_script
 ) -> None:
     from rcl_interfaces.msg import Parameter as ParameterMsg
     from rcl_interfaces.msg import ParameterType, ParameterValue

@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import queue
-import subprocess
-import threading
 import time
-from collections.abc import Iterator
 
 import pytest
 
-import rclpy
 from rclpy.clock import Clock, ClockType, JumpThreshold, ROSClock
-from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -21,42 +15,7 @@ from rclpy.time import Time
 WAIT_S = 10.0
 
 
-def wait_line(proc: subprocess.Popen, prefix: str, timeout: float = WAIT_S) -> str:
-    """The first stdout line of `proc` starting with `prefix` (fails on timeout or exit)."""
-    lines = getattr(proc, 'lines_queue', None)
-    if lines is None:
-        lines = proc.lines_queue = queue.Queue()
-
-        def pump() -> None:
-            for line in proc.stdout:
-                lines.put(line)
-            lines.put(None)
-
-        threading.Thread(target=pump, daemon=True).start()
-    deadline = time.monotonic() + timeout
-    while (remaining := deadline - time.monotonic()) > 0:
-        try:
-            line = lines.get(timeout=remaining)
-        except queue.Empty:
-            break
-        if line is None:
-            lines.put(None)
-            break
-        if line.startswith(prefix):
-            return line.strip()
-    pytest.fail(f'no {prefix!r} line from {proc.args} (exit code {proc.poll()})')
-
-
-@pytest.fixture
-def ctx(ros_env: dict[str, str]) -> Iterator[Context]:
-    """An initialised private context, shut down afterwards."""
-    context = Context()
-    rclpy.init(context=context, args=[])
-    yield context
-    context.try_shutdown()
-
-
-def test_time_sim_time_timer_follows_clock(ctx, ros_env, spawn, fixture_script) -> None:
+def test_time_sim_time_timer_follows_clock(wait_line, ctx, ros_env, spawn, fixture_script) -> None:
     from rosgraph_msgs.msg import Clock as ClockMsg
 
     proc = spawn([fixture_script('node_simtime.py')], env=ros_env)
