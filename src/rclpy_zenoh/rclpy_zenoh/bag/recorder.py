@@ -1,0 +1,324 @@
+"""The bag recorder: raw subscriptions streamed into a rosbag2 v9 MCAP bag.
+
+Samples are taken on Zenoh's callback thread as received (serialized CDR bytes, no
+deserialization) with their receive time (or the latest /clock time with use_sim_time) and
+queued; the recording thread writes them with rosbags' Writer. Every ``flush_period_s`` the
+pending MCAP chunk is closed and the file flushed, so a killed recorder loses at most that
+much data (recover with `ros2 bag reindex`), and memory does not grow with the recording.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rclpy_zenoh.bag.errors import BagError, OutputExistsError
+from rclpy_zenoh.bag.metadata import default_ros_distro, qos_from_token
+
+__all__ = ['Recorder', 'RecorderOptions', 'default_output_name']
+
+# Seconds between two closed-and-flushed chunks (upper bound of data lost on SIGKILL).
+FLUSH_PERIOD_S = 0.5
+# Seconds between two full graph rescans (graph changes also trigger one at once).
+RESCAN_PERIOD_S = 1.0
+# Longest wait of the writing loop for a queued sample (bounds the reaction to a stop).
+QUEUE_POLL_S = 0.05
+
+
+def default_output_name() -> str:
+    """rosbag2's default folder name: rosbag2_YYYY_MM_DD-HH_MM_SS (local time)."""
+    return time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+
+
+def _hidden(name: str) -> bool:
+    return any(part.startswith('_') for part in name.split('/') if part)
+
+
+@dataclass
+class RecorderOptions:
+    """What to record: every topic (`all_topics`) or the listed ones."""
+
+    output: Path
+    topics: tuple[str, ...] = ()
+    all_topics: bool = False
+    use_sim_time: bool = False
+    include_hidden_topics: bool = False
+    exclude: tuple[str, ...] = ()
+    flush_period_s: float = FLUSH_PERIOD_S
+
+
+@dataclass
+class _Recorded:
+    connection: Any
+    subscription: Any
+
+
+class Recorder:
+    """Records topics of the ROS graph into a new bag folder until :meth:`stop`.
+
+    Usage: ``rec = Recorder(options); rec.open(); rec.run(stop_event); rec.close()``;
+    :meth:`open` creates the folder (refusing an existing one), :meth:`close` writes the
+    summary and metadata.yaml and is safe to call more than once.
+    """
+
+    def __init__(
+        self, options: RecorderOptions, *, log: Callable[[str], None] | None = None
+    ) -> None:
+        self.options = options
+        self._log = log or (lambda text: None)
+        self._writer: Any = None
+        self._queue: queue.SimpleQueue[tuple[Any, int, bytes]] = queue.SimpleQueue()
+        self._recorded: dict[str, _Recorded] = {}
+        self._warned: set[str] = set()
+        self._graph_changed = threading.Event()
+        self._context: Any = None
+        self._node: Any = None
+        self._sim_time_ns = 0
+        self._closed = False
+        self.written = 0
+
+    # --- lifecycle ---------------------------------------------------------------------
+
+    def open(self) -> None:
+        """Create the bag folder and its MCAP data file.
+
+        Raises:
+            OutputExistsError: the output folder exists (rosbag2's message).
+        """
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2.errors import WriterError
+
+        output = self.options.output
+        if output.exists():
+            raise OutputExistsError(f"Output folder '{output}' already exists.")
+        writer = Writer(output, version=9, storage_plugin=StoragePlugin.MCAP)
+        try:
+            writer.open()
+        except WriterError as err:
+            raise OutputExistsError(f"Output folder '{output}' already exists.") from err
+        writer.set_custom_data('recorder', 'rclpy_zenoh')
+        self._writer = writer
+
+    def start_node(self) -> None:
+        """Join the ROS graph (a private rclpy context, no signal handlers)."""
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+
+        context = Context()
+        rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+        self._context = context
+        self._node = Node(
+            'rosbag2_recorder',
+            context=context,
+            enable_rosout=False,
+            start_parameter_services=False,
+        )
+        graph = context._graph()
+        graph.add_listener(self._graph_changed.set)
+        if self.options.use_sim_time:
+            from rclpy.qos import QoSProfile
+            from rosgraph_msgs.msg import Clock
+
+            self._node._create_subscription_impl(
+                Clock, '/clock', self._on_clock, QoSProfile(depth=10), direct=True
+            )
+
+    def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        """Record until `stop` is set (or `duration_s` elapsed)."""
+        writer = self._writer
+        if writer is None:
+            raise BagError('Recorder.run before open()')
+        flush_period = self.options.flush_period_s
+        deadline = None if duration_s is None else time.monotonic() + duration_s
+        next_flush = time.monotonic() + flush_period
+        next_scan = 0.0
+        get = self._queue.get
+        while not stop.is_set():
+            now = time.monotonic()
+            if deadline is not None and now >= deadline:
+                break
+            if self._node is not None and (self._graph_changed.is_set() or now >= next_scan):
+                self._graph_changed.clear()
+                self._discover()
+                next_scan = now + RESCAN_PERIOD_S
+            try:
+                item = get(timeout=QUEUE_POLL_S)
+            except queue.Empty:
+                item = None
+            if item is not None:
+                self._write(item)
+                for _ in range(1000):  # drain a burst without re-checking the clock each time
+                    try:
+                        self._write(get_nowait(self._queue))
+                    except queue.Empty:
+                        break
+            if time.monotonic() >= next_flush:
+                self.flush()
+                next_flush = time.monotonic() + flush_period
+
+    def close(self) -> None:
+        """Stop receiving, write what is queued, close the MCAP file and write metadata.yaml."""
+        if self._closed:
+            return
+        self._closed = True
+        node, self._node = self._node, None
+        if node is not None:
+            for rec in self._recorded.values():
+                node.destroy_subscription(rec.subscription)
+        while True:
+            try:
+                self._write(self._queue.get_nowait())
+            except queue.Empty:
+                break
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.close()
+            self._patch_metadata(writer.path)
+        if node is not None:
+            node.destroy_node()
+        if self._context is not None:
+            self._context.try_shutdown()
+            self._context = None
+
+    # --- data ----------------------------------------------------------------------------
+
+    def _write(self, item: tuple[Any, int, bytes]) -> None:
+        connection, stamp_ns, data = item
+        self._writer.write(connection, stamp_ns, data)
+        self.written += 1
+
+    def flush(self) -> None:
+        """Close the pending MCAP chunk (if it holds messages) and flush the file to the OS."""
+        writer = self._writer
+        storage = getattr(writer, 'storage', None)
+        if storage is None:
+            return
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        storage.bio.flush()
+
+    def _on_clock(self, msg: Any) -> None:
+        self._sim_time_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def _callback(self, connection: Any) -> Callable[[bytes, dict[str, Any]], None]:
+        put = self._queue.put
+        if self.options.use_sim_time:
+
+            def on_sim(data: bytes, info: dict[str, Any]) -> None:
+                put((connection, self._sim_time_ns, data))
+
+            return on_sim
+
+        def on_sample(data: bytes, info: dict[str, Any]) -> None:
+            put((connection, info['received_timestamp'], data))
+
+        return on_sample
+
+    # --- discovery ---------------------------------------------------------------------
+
+    def _wanted(self, topic: str) -> bool:
+        opts = self.options
+        if topic in opts.exclude:
+            return False
+        if opts.all_topics:
+            return opts.include_hidden_topics or not _hidden(topic)
+        return topic in opts.topics
+
+    def _discover(self) -> None:
+        node = self._node
+        graph = self._context._graph()
+        for topic, types in graph.topic_names_and_types():
+            if topic in self._recorded or not self._wanted(topic):
+                continue
+            publishers = [p for p in graph.publishers(topic) if p.node_name != node.get_name()]
+            if not publishers:
+                continue
+            if len(types) > 1 and topic not in self._warned:
+                self._warned.add(topic)
+                self._log(
+                    f'[WARN] [rosbag2_recorder]: topic {topic} has several types {types}; '
+                    f'recording {publishers[0].type_name}'
+                )
+            self._subscribe(topic, publishers[0].type_name, publishers)
+
+    def _subscribe(self, topic: str, type_name: str, publishers: list[Any]) -> None:
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy_zenoh import typesupport
+
+        try:
+            msg_type = typesupport.message_class(type_name)
+            msgdef, _ = typesupport.message_definition(type_name)
+            type_hash = typesupport.type_hash(type_name)
+        except Exception as err:  # a type this installation does not know
+            if topic not in self._warned:
+                self._warned.add(topic)
+                self._log(
+                    f'[ERROR] [rosbag2_recorder]: cannot record {topic}: unknown type '
+                    f'{type_name} ({err})'
+                )
+            return
+        offers = [p for p in publishers if p.type_name == type_name]
+        foreign = sorted({p.type_hash for p in offers if p.type_hash != type_hash})
+        if foreign:  # another type version: its samples use another key and cannot arrive
+            self._log(
+                f'[WARN] [rosbag2_recorder]: {topic}: publishers offer {type_name} with type '
+                f'hash {", ".join(foreign)}, this installation has {type_hash}'
+            )
+        latched = any(p.qos['durability'] == 1 for p in offers)
+        reliable = all(p.qos['reliability'] != 2 for p in offers)
+        depth = max([int(p.qos['depth']) for p in offers] + [10])
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        )
+        connection = self._writer.add_connection(
+            topic,
+            type_name,
+            msgdef=msgdef,
+            rihs01=type_hash,
+            serialization_format='cdr',
+            offered_qos_profiles=[qos_from_token(p.qos) for p in offers],
+        )
+        subscription = self._node._create_subscription_impl(
+            msg_type, topic, self._callback(connection), qos, raw=True, direct=True
+        )
+        self._recorded[topic] = _Recorded(connection, subscription)
+        self._log(f"[INFO] [rosbag2_recorder]: Subscribed to topic '{topic}'")
+
+    # --- metadata ----------------------------------------------------------------------
+
+    def _patch_metadata(self, bag_dir: Path) -> None:
+        """rosbags writes ros_distro 'rosbags': record the distro (as rosbag2 does)."""
+        path = Path(bag_dir) / 'metadata.yaml'
+        document = yaml.safe_load(path.read_text('utf8'))
+        info = document['rosbag2_bagfile_information']
+        info['ros_distro'] = default_ros_distro()
+        for entry in info.get('topics_with_message_count') or []:
+            meta = entry['topic_metadata']
+            if not isinstance(meta.get('offered_qos_profiles'), list):
+                meta['offered_qos_profiles'] = []
+        tmp = path.with_suffix('.yaml.tmp')
+        tmp.write_text(yaml.safe_dump(document, sort_keys=False), 'utf8')
+        os.replace(tmp, path)
+
+    @property
+    def topics(self) -> list[str]:
+        """Topics subscribed so far."""
+        return sorted(self._recorded)
+
+
+def get_nowait(q: queue.SimpleQueue) -> Any:
+    """SimpleQueue.get_nowait (a module function keeps the hot loop free of attribute lookups)."""
+    return q.get_nowait()

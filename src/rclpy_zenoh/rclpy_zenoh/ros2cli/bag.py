@@ -1,0 +1,241 @@
+"""``ros2 bag record | play | info | reindex``: rosbag2 (version 9, MCAP) on rclpy_zenoh.
+
+Errors are rosbag2's one-line messages (``[ERROR] [ros2bag]: ...``) returned as strings, which
+ros2cli prints on stderr with exit code 1. ``record`` and ``play`` stop cleanly on SIGINT or
+SIGTERM (exit 0); a recording stopped that way is a complete bag with metadata.yaml.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+__all__ = ['add_arguments', 'info_verb', 'main', 'play_verb', 'record_verb', 'reindex_verb']
+
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _error(text: str) -> str:
+    return f'[ERROR] [ros2bag]: {text}'
+
+
+def _log(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def add_arguments(subparsers: Any) -> None:
+    """Add the ``bag`` command and its verbs to the top-level ``ros2`` subparsers."""
+    parser = subparsers.add_parser('bag', help='Various rosbag related sub-commands')
+    verbs = parser.add_subparsers(dest='verb', metavar='Call `ros2 bag <command> -h`')
+
+    p = verbs.add_parser('record', help='Record ROS data to a bag')
+    p.add_argument('topics_positional', nargs='*', metavar='topics', help='Topics to record')
+    p.add_argument('--topics', nargs='+', default=[], help='Space-delimited list of topics')
+    p.add_argument('-a', '--all', action='store_true', help='Record all topics')
+    p.add_argument(
+        '--all-topics',
+        action='store_true',
+        dest='all_topics_flag',
+        help='Record all topics (same as -a)',
+    )
+    p.add_argument('-o', '--output', help='Destination of the bagfile to create')
+    p.add_argument('-s', '--storage', default='mcap', help="Storage identifier (only 'mcap')")
+    p.add_argument('--use-sim-time', action='store_true', help='Stamp messages with /clock time')
+    p.add_argument(
+        '--include-hidden-topics', action='store_true', help='Also record hidden topics (with -a)'
+    )
+    p.add_argument('-x', '--exclude-topics', nargs='+', default=[], help='Topics not to record')
+    p.add_argument(
+        '--stop-after',
+        type=float,
+        default=None,
+        metavar='SECONDS',
+        help='Stop recording after this many seconds (rclpy_zenoh extension)',
+    )
+    p.set_defaults(func=record_verb)
+
+    p = verbs.add_parser('play', help='Play back ROS data from a bag')
+    p.add_argument('bag_path', help='Bag to open')
+    p.add_argument('-r', '--rate', type=float, default=1.0, help='Rate of playback')
+    p.add_argument('-l', '--loop', action='store_true', help='Enables loop playback')
+    p.add_argument('--topics', nargs='+', default=[], help='Topics to replay')
+    p.add_argument(
+        '--clock',
+        type=float,
+        nargs='?',
+        const=40.0,
+        default=0.0,
+        help='Publish /clock at this frequency in Hz (default 40 when given)',
+    )
+    p.add_argument(
+        '-d', '--delay', type=float, default=0.0, help='Sleep this many seconds before play'
+    )
+    p.add_argument('-m', '--remap', nargs='+', default=[], help='Topic remaps from:=to')
+    p.add_argument('-s', '--storage', default='', help="Storage identifier (only 'mcap')")
+    p.set_defaults(func=play_verb)
+
+    p = verbs.add_parser('info', help='Print information about a bag to the screen')
+    p.add_argument('bag_path', help='Bag to open')
+    p.add_argument('-t', '--topic-name', action='store_true', help='Only display topic names')
+    p.add_argument('-s', '--storage', default='', help="Storage identifier (only 'mcap')")
+    p.set_defaults(func=info_verb)
+
+    p = verbs.add_parser('reindex', help='Reconstruct metadata file for a bag')
+    p.add_argument('bag_path', help='Bag folder to reindex')
+    p.add_argument('-s', '--storage', default='mcap', help="Storage identifier (only 'mcap')")
+    p.set_defaults(func=reindex_verb)
+
+    parser.set_defaults(func=lambda _args: parser.print_help() or 0)
+
+
+class _StopOnSignal:
+    """Route SIGINT/SIGTERM to an Event for the duration of a verb (restored afterwards)."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> threading.Event:
+        for sig in _STOP_SIGNALS:
+            self._previous[sig] = signal.signal(sig, self._handler)
+        return self.event
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.event.set()
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def _check_storage(storage: str) -> str | None:
+    if storage and storage != 'mcap':
+        return _error(f"Unsupported storage '{storage}': rclpy_zenoh writes and reads mcap only")
+    return None
+
+
+def record_verb(args: argparse.Namespace) -> int | str:
+    """``ros2 bag record``."""
+    from rclpy_zenoh.bag.errors import BagError
+    from rclpy_zenoh.bag.recorder import Recorder, RecorderOptions, default_output_name
+
+    with _StopOnSignal() as stop:
+        if (bad := _check_storage(args.storage)) is not None:
+            return bad
+        topics = tuple(args.topics) + tuple(args.topics_positional)
+        all_topics = bool(args.all or args.all_topics_flag)
+        if not all_topics and not topics:
+            return _error('Invalid choice: Must specify topic(s) to record or --all')
+        output = Path(args.output or default_output_name())
+        options = RecorderOptions(
+            output=output,
+            topics=tuple(_absolute(t) for t in topics),
+            all_topics=all_topics,
+            use_sim_time=args.use_sim_time,
+            include_hidden_topics=args.include_hidden_topics,
+            exclude=tuple(_absolute(t) for t in args.exclude_topics),
+        )
+        recorder = Recorder(options, log=_log)
+        try:
+            recorder.open()
+        except (BagError, OSError) as err:
+            return _error(str(err))
+        try:
+            if not stop.is_set():
+                recorder.start_node()
+                _log(f"[INFO] [rosbag2_recorder]: Recording to '{output}'")
+                recorder.run(stop, duration_s=args.stop_after)
+        finally:
+            recorder.close()
+        _log('[INFO] [rosbag2_recorder]: Recording stopped')
+    return 0
+
+
+def _absolute(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
+def play_verb(args: argparse.Namespace) -> int | str:
+    """``ros2 bag play``."""
+    from rclpy_zenoh.bag.errors import BagError
+    from rclpy_zenoh.bag.player import Player, PlayerOptions, parse_remaps
+
+    if (bad := _check_storage(args.storage)) is not None:
+        return bad
+    path = Path(args.bag_path)
+    if not path.exists():
+        return _error(f"Bag path '{path}' does not exist!")
+    with _StopOnSignal() as stop:
+        try:
+            options = PlayerOptions(
+                bag=path,
+                rate=args.rate,
+                loop=args.loop,
+                topics=tuple(_absolute(t) for t in args.topics),
+                clock_hz=args.clock or 0.0,
+                delay_s=max(0.0, args.delay),
+                remaps={_absolute(k): _absolute(v) for k, v in parse_remaps(args.remap).items()},
+            )
+            player = Player(options, log=_log)
+        except (BagError, OSError) as err:
+            return _error(str(err))
+        count = player.play(stop)
+    _log(f'[INFO] [rosbag2_player]: Playback done: {count} messages')
+    return 0
+
+
+def info_verb(args: argparse.Namespace) -> int | str:
+    """``ros2 bag info``."""
+    from rclpy_zenoh.bag.errors import BagError
+    from rclpy_zenoh.bag.info import format_info
+    from rclpy_zenoh.bag.metadata import load_bag
+
+    if (bad := _check_storage(args.storage)) is not None:
+        return bad
+    path = Path(args.bag_path)
+    if not path.exists():
+        return _error(f"Bag path '{path}' does not exist!")
+    try:
+        contents = load_bag(path)
+    except (BagError, OSError) as err:
+        return _error(str(err))
+    print(format_info(contents, topic_names_only=args.topic_name))
+    return 0
+
+
+def reindex_verb(args: argparse.Namespace) -> int | str:
+    """``ros2 bag reindex``: rebuild metadata.yaml (and a truncated file's index)."""
+    from rclpy_zenoh.bag.errors import BagError
+    from rclpy_zenoh.bag.reindex import reindex
+
+    if (bad := _check_storage(args.storage)) is not None:
+        return bad
+    path = Path(args.bag_path)
+    if not path.is_dir():
+        return _error(f"Bag path '{path}' does not exist or is not a folder!")
+    try:
+        contents = reindex(path)
+    except (BagError, OSError) as err:
+        return _error(str(err))
+    _log(f"[INFO] [ros2bag]: Reindexed '{path}': {contents.message_count} messages")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m rclpy_zenoh.ros2cli.bag VERB ...`` (the verbs without the rest of ros2)."""
+    parser = argparse.ArgumentParser(prog='ros2')
+    add_arguments(parser.add_subparsers(dest='command'))
+    args = parser.parse_args(['bag', *(sys.argv[1:] if argv is None else argv)])
+    rc = args.func(args)
+    if isinstance(rc, str):
+        print(rc, file=sys.stderr)
+        return 1
+    return int(rc or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
