@@ -1,13 +1,13 @@
 """Run the benchmarks and print their figures (never pass/fail): `make bench`.
 
-The bag recorder's memory figure needs a 10-minute recording, so it runs on its own:
-`.venv/bin/python bench/bench_bag.py` (defaults: 60 s throughput run, 600 s memory run).
-Here it runs with the memory run skipped.
+Each benchmark runs in its own process. The bag recorder's memory figure needs a 10-minute
+recording, so it runs on its own: `.venv/bin/python bench/bench_bag.py` (defaults: 60 s
+throughput run, 600 s memory run); here the memory run is skipped.
 """
 
 from __future__ import annotations
 
-import runpy
+import subprocess
 import sys
 from pathlib import Path
 
@@ -21,7 +21,11 @@ BENCHES = [
 ]
 
 if __name__ == '__main__':
+    failed = []
     for name, extra in BENCHES:
         print(f'== {name} {" ".join(extra)}', flush=True)
-        sys.argv = [str(HERE / name), *extra]
-        runpy.run_path(str(HERE / name), run_name='__main__')
+        if subprocess.run([sys.executable, str(HERE / name), *extra], check=False).returncode:
+            failed.append(name)
+    if failed:
+        print(f'benchmarks that did not finish: {", ".join(failed)}', flush=True)
+        sys.exit(1)

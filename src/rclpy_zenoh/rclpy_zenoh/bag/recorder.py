@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import queue
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -27,6 +28,8 @@ __all__ = ['Recorder', 'RecorderOptions', 'default_output_name']
 
 # Seconds between two closed-and-flushed chunks (upper bound of data lost on SIGKILL).
 FLUSH_PERIOD_S = 0.5
+# CPython GIL switch interval while recording (see Recorder.run).
+GIL_SWITCH_INTERVAL_S = 0.0005
 # Seconds between two full graph rescans (graph changes also trigger one at once).
 RESCAN_PERIOD_S = 1.0
 # Longest wait of the writing loop for a queued sample (bounds the reaction to a stop).
@@ -138,6 +141,11 @@ class Recorder:
         writer = self._writer
         if writer is None:
             raise BagError('Recorder.run before open()')
+        # The zenoh receive thread needs the GIL for every sample, while this thread writes.
+        # With CPython's default 5 ms switch interval a busy writer can starve the receiver
+        # long enough for the router to drop reliable keep-last samples (congestion DROP);
+        # a shorter interval keeps the receiver's wait below a millisecond.
+        sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
         flush_period = self.options.flush_period_s
         deadline = None if duration_s is None else time.monotonic() + duration_s
         next_flush = time.monotonic() + flush_period
