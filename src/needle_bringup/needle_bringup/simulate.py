@@ -68,6 +68,7 @@ class InsertionResult:
     target_m: NDArray[np.float64] | None
     metrics: InsertionMetrics
     end_reason: str
+    sensing: dict[str, Any] = field(default_factory=dict)
 
 
 def desired_at(path, t_s: float, depth_m: float) -> NDArray[np.float64]:
@@ -90,6 +91,57 @@ def _validate(cfg: LoopConfig) -> None:
         raise SimulationError(f"feedback must be 'kf' or 'ground_truth', got {cfg.feedback!r}")
 
 
+class Sensing:
+    """How the controller learns where the tip is: one estimate per control tick."""
+
+    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
+        raise NotImplementedError
+
+    def stats(self) -> dict[str, Any]:
+        """Counters for reports (detections, rejections, ...)."""
+        return {}
+
+
+class GroundTruthSensing(Sensing):
+    """Exact pose; velocity from the last control period (an ideal tracker)."""
+
+    def __init__(self, plant: NeedlePlant) -> None:
+        self._prev = plant.p.copy()
+
+    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
+        p = plant.p.copy()
+        vel = np.zeros(3) if first else (p - self._prev) / dt
+        self._prev = p
+        return TipEstimate(p, vel, plant.R.copy(), t)
+
+
+class PositionKFSensing(Sensing):
+    """Noisy position fixes at the control rate into the constant-velocity KF (Fallahi §4.2)."""
+
+    def __init__(self, cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> None:
+        dt = cfg.control_period_s
+        self.sensor = PositionSensor(sigma_m=cfg.sensor_sigma_m, rate_hz=1.0 / dt, rng=rng)
+        self.kf = DeflectionKF(
+            initial_position_m=self.sensor.measure(plant.p),
+            measurement_sigma_m=cfg.sensor_sigma_m,
+            **cfg.kf_params,
+        )
+
+    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
+        self.kf.step(0.0 if first else dt, self.sensor.measure(plant.p))
+        return TipEstimate(self.kf.position.copy(), self.kf.velocity.copy(), None, t)
+
+    def stats(self) -> dict[str, Any]:
+        return {'rejected': self.kf.rejected, 'accepted': self.kf.accepted}
+
+
+def make_sensing(cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> Sensing:
+    """The sensing chain named by cfg.feedback."""
+    if cfg.feedback == 'kf':
+        return PositionKFSensing(cfg, plant, rng)
+    return GroundTruthSensing(plant)
+
+
 def run_insertion(
     plant: NeedlePlant,
     controller: Controller,
@@ -103,32 +155,18 @@ def run_insertion(
     _validate(cfg)
     dt = cfg.control_period_s
     n_max = math.ceil(cfg.duration_s / dt)
-    sensor = kf = None
-    if cfg.feedback == 'kf':
-        sensor = PositionSensor(sigma_m=cfg.sensor_sigma_m, rate_hz=1.0 / dt, rng=rng)
-        kf = DeflectionKF(
-            initial_position_m=sensor.measure(plant.p),
-            measurement_sigma_m=cfg.sensor_sigma_m,
-            **cfg.kf_params,
-        )
+    sensing = make_sensing(cfg, plant, rng)
     enc = plant.joint_reading()
     controller.reset(plant.t_s, JointReading(**_joint_fields(enc)))
     ts, tips, des, ests, rots, modes, states = [], [], [], [], [], [], []
     end_reason = 'time limit'
-    prev_p = plant.p.copy()
     for _ in range(n_max):
         t = plant.t_s
         p_true = plant.p.copy()
         target_now = None
         if target_m is not None:
             target_now = np.asarray(target_m, dtype=float) + plant.target_displacement(t)
-        if kf is not None:
-            z = sensor.measure(p_true)
-            kf.step(dt if ts else 0.0, z)
-            est = TipEstimate(kf.position.copy(), kf.velocity.copy(), None, t)
-        else:
-            vel = (p_true - prev_p) / dt if ts else np.zeros(3)
-            est = TipEstimate(p_true, vel, plant.R.copy(), t)
+        est = sensing.estimate(plant, t, dt, first=not ts)
         enc = plant.joint_reading()
         cmd = controller.update(
             ControllerInput(t, est, JointReading(**_joint_fields(enc)), path, target_now)
@@ -146,7 +184,6 @@ def run_insertion(
         if cfg.depth_end_m is not None and p_true[2] >= cfg.depth_end_m:
             end_reason = 'depth reached'
             break
-        prev_p = p_true
         plant.step(
             dt,
             insertion_position_m=cmd.insertion_position_m,
@@ -174,6 +211,7 @@ def run_insertion(
         target_m=None if target_m is None else desired[-1],
         metrics=metrics,
         end_reason=end_reason,
+        sensing=sensing.stats(),
     )
 
 
