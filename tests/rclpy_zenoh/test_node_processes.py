@@ -81,6 +81,8 @@ def test_node_killed_process_vanishes_from_graph(
     proc.wait(timeout=WAIT_S)
     graph = ctx._graph()
     assert graph.wait_for(lambda: 'signal_node' not in observer.get_node_names(), WAIT_S)
+    # Each token is deleted on its own: the endpoint tokens may trail the node token.
+    assert graph.wait_for(lambda: observer.count_publishers('/rosout') == 1, WAIT_S)
     assert observer.count_publishers('/rosout') == 1  # only the observer's own
     observer.destroy_node()
 

@@ -13,3 +13,11 @@ class TrackerConfigError(NeedleTrackerError, ValueError):
 
 class MeasurementError(NeedleTrackerError, ValueError):
     """A measurement that cannot be used (NaN, wrong shape); the filter counts and skips it."""
+
+
+class DetectorInputError(NeedleTrackerError, ValueError):
+    """An image or prior the needle detector cannot use (dtype, shape, non-finite values)."""
+
+
+class ImagingError(NeedleTrackerError, ValueError):
+    """Bad image geometry, imager parameters or images handed to the imaging/overlay code."""
