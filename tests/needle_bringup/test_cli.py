@@ -205,3 +205,55 @@ def test_fallahi_table2_does_not_depend_on_worker_count(tmp_path):
         assert out.returncode == 0, out.stderr
         outs.append(json.loads(js.read_text())['cases'])
     assert outs[0] == outs[1]
+
+
+def test_fallahi_table2_with_ultrasound_feedback(tmp_path):
+    js = tmp_path / 'us.json'
+    out = needle(
+        'study',
+        'fallahi-table2',
+        '--trials',
+        '1',
+        '--feedback',
+        'ultrasound',
+        '--no-plots',
+        '--json',
+        str(js),
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    data = json.loads(js.read_text())
+    assert data['feedback'] == 'ultrasound'
+    for c in data['cases']:
+        for axis in ('x', 'y'):
+            assert 0.0 < c[axis]['mae_mm'] < 1.0
+        (s,) = c['sensing']
+        assert s['detection_rate'] > 0.95
+        # realistic 2D tracking error, not zero (issue 5: 0.1-0.3 mm)
+        assert 0.05 < s['detection_rms_mm'] < 0.4
+    assert 'ultrasound detection: rate' in out.stdout
+
+
+def test_tracking_study_quick(tmp_path):
+    js = tmp_path / 'tr.json'
+    out = needle(
+        'study',
+        'tracking',
+        '--quick',
+        '--levels',
+        'default',
+        '--depth-mm',
+        '40',
+        '--json',
+        str(js),
+        '--out',
+        str(tmp_path / 'p'),
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    (row,) = json.loads(js.read_text())['cases']
+    assert row['frames'] > 300
+    assert 0.05 < row['detection_rms_mm'] < 0.4
+    assert row['kf_rms_mm'] < row['detection_rms_mm']  # filtering helps
+    assert row['ukf_orientation_rms_deg'] < 20.0
+    assert (tmp_path / 'p' / 'tracking_frames.png').stat().st_size > 10_000

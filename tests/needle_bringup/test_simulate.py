@@ -84,3 +84,15 @@ def test_bad_loop_config_is_refused(cfg, match):
     law = make_controller('open_loop')
     with pytest.raises(SimulationError, match=match):
         run_insertion(_plant(2.5), law, cfg, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize('feedback', ['em', 'ultrasound'])
+def test_rucker_target_with_sensing_in_the_loop(feedback):
+    from needle_bringup.studies.rucker_targets import hit_target
+
+    target = np.array([7.5e-3, -7.5e-3, 0.1])
+    r = hit_target(
+        'rucker_liver', target, np.random.default_rng(5), inhomogeneity=0.05, feedback=feedback
+    )
+    assert r.end_reason == 'controller done'
+    assert r.metrics.final_error_mm < 1.0  # Rucker Table II: submillimetre

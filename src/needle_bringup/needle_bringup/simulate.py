@@ -10,6 +10,7 @@ only in transport. Time is simulated; nothing here reads the wall clock.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -20,12 +21,20 @@ from needle_bringup.errors import NeedleBringupError
 from needle_bringup.metrics import InsertionMetrics, insertion_metrics
 from needle_controller.base import Controller, ControllerInput, JointReading, TipEstimate
 from needle_plant.plant import NeedlePlant
-from needle_tracker.kalman import DeflectionKF
+from needle_tracker.consistency import ConsistencyStats
+from needle_tracker.detector import DEFAULT_NEEDLE_DIAMETER_PX, detect_needle
+from needle_tracker.em import EMSensor
+from needle_tracker.geometry import ImageGeometry
+from needle_tracker.imaging import ImagerParams, UltrasoundImager
+from needle_tracker.kalman import DeflectionKF, nees
+from needle_tracker.overlay import render_debug
 from needle_tracker.sensors import PositionSensor
+from needle_tracker.ukf import NeedleUKF, orientation_error_rad
 
 __all__ = ['InsertionResult', 'LoopConfig', 'desired_at', 'run_insertion']
 
-Feedback = Literal['kf', 'ground_truth']
+Feedback = Literal['kf', 'ground_truth', 'ultrasound', 'em']
+FEEDBACKS = ('kf', 'ground_truth', 'ultrasound', 'em')
 
 
 class SimulationError(NeedleBringupError, ValueError):
@@ -39,9 +48,10 @@ class LoopConfig:
     Attributes:
         control_period_s: controller update period (Fallahi: 0.05 s feedback).
         duration_s: hard time limit of the insertion.
-        feedback: 'kf' (noisy position sensor + constant-velocity KF, as Fallahi's
-            ultrasound chain) or 'ground_truth' (exact pose and velocity, as an ideal
-            EM tracker).
+        feedback: 'kf' (noisy position fixes + constant-velocity KF), 'ultrasound'
+            (B-mode frames generated at the probe plane, needle detection, KF; with
+            `orientation` also the UKF for the full pose), 'em' (5-DOF EM tracker + UKF,
+            Rucker's sensing) or 'ground_truth' (exact pose and velocity).
         sensor_sigma_m: per-axis position noise of the sensor (kf feedback).
         depth_end_m: stop when the true tip depth reaches this (None: controller decides).
     """
@@ -52,6 +62,11 @@ class LoopConfig:
     sensor_sigma_m: tuple[float, float, float] = (2e-4, 2e-4, 2e-4)
     depth_end_m: float | None = None
     kf_params: dict[str, Any] = field(default_factory=dict)
+    imager_params: dict[str, Any] = field(default_factory=dict)
+    orientation: bool = False  # ultrasound: also run the UKF for the full pose (Rucker's law)
+    ukf_passenger: bool = False  # ultrasound: run the UKF for the report, control from the KF
+    debug_frames: int = 0  # ultrasound: keep this many overlay frames (one every 20 ticks)
+    curvature_estimate_per_m: float = 2.5  # k_hat of the UKF process model
 
 
 @dataclass
@@ -69,6 +84,7 @@ class InsertionResult:
     metrics: InsertionMetrics
     end_reason: str
     sensing: dict[str, Any] = field(default_factory=dict)
+    debug_overlays: list[Any] = field(default_factory=list)
 
 
 def desired_at(path, t_s: float, depth_m: float) -> NDArray[np.float64]:
@@ -87,8 +103,10 @@ def _validate(cfg: LoopConfig) -> None:
         raise SimulationError(f'control_period_s must be > 0, got {cfg.control_period_s}')
     if not (cfg.duration_s > 0 and math.isfinite(cfg.duration_s)):
         raise SimulationError(f'duration_s must be > 0, got {cfg.duration_s}')
-    if cfg.feedback not in ('kf', 'ground_truth'):
-        raise SimulationError(f"feedback must be 'kf' or 'ground_truth', got {cfg.feedback!r}")
+    if cfg.feedback not in FEEDBACKS:
+        raise SimulationError(
+            f'feedback must be one of {", ".join(FEEDBACKS)}, got {cfg.feedback!r}'
+        )
 
 
 class Sensing:
@@ -135,10 +153,178 @@ class PositionKFSensing(Sensing):
         return {'rejected': self.kf.rejected, 'accepted': self.kf.accepted}
 
 
+class _Inputs:
+    """Insertion and rotation inputs over the last control period, from the encoders."""
+
+    def __init__(self, plant: NeedlePlant) -> None:
+        enc = plant.joint_reading()
+        self._prev = (enc.insertion_m, enc.rotation_rad)
+
+    def since_last(self, plant: NeedlePlant, dt: float) -> tuple[float, float]:
+        enc = plant.joint_reading()
+        ins, rot = enc.insertion_m, enc.rotation_rad
+        u1 = (ins - self._prev[0]) / dt if dt > 0 else 0.0
+        u2 = (rot - self._prev[1]) / dt if dt > 0 else 0.0
+        self._prev = (ins, rot)
+        return u1, u2
+
+
+class UltrasoundSensing(Sensing):
+    """Fallahi's chain: a transverse B-mode frame at the probe plane each tick, the needle
+    detected in it (gated by the filter's prediction), fixes into the constant-velocity KF.
+
+    The probe follows the tip with a lag, so the fix is the shaft point at the probe depth,
+    as in the lab. With `orientation`, the same fixes also drive the UKF on the needle
+    kinematics (known inputs from the encoders), which gives the full tip pose; the shaft
+    point is moved to the tip along the estimated tangent (lag << 1/k).
+    """
+
+    def __init__(self, cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> None:
+        self.geometry = ImageGeometry()
+        self.imager = UltrasoundImager(self.geometry, ImagerParams(**cfg.imager_params), rng=rng)
+        lag = self.imager.params.probe_lag_m
+        self.kf = DeflectionKF(
+            initial_position_m=plant.p - np.array([0.0, 0.0, lag]), **cfg.kf_params
+        )
+        self.ukf = None
+        self.ukf_for_control = cfg.orientation
+        self.debug_frames_left = cfg.debug_frames
+        self.debug_overlays: list[NDArray[np.uint8]] = []
+        if cfg.orientation or cfg.ukf_passenger:
+            self.ukf = NeedleUKF(
+                curvature_per_m=cfg.curvature_estimate_per_m,
+                initial_position_m=plant.p,
+                initial_rotation=plant.R,
+            )
+            self._inputs = _Inputs(plant)
+        self.frames = self.detections = self.missed = 0
+        self.det_err_m: list[float] = []
+        # Evaluation against the simulation's truth (reports only; the loop never sees it).
+        self.kf_err_m: list[float] = []
+        self.ori_err_rad: list[float] = []
+        self.consistency = {'kf': ConsistencyStats(), 'ukf': ConsistencyStats()}
+        self.render_s: list[float] = []
+        self.detect_s: list[float] = []
+
+    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
+        kf = self.kf
+        kf.predict(0.0 if first else dt)
+        if self.ukf is not None and not first:
+            self.ukf.predict(dt, *self._inputs.since_last(plant, dt))
+        t0 = time.perf_counter()  # wall clock for the timing report only
+        frame = self.imager.render(plant.history, plant.p)
+        self.render_s.append(time.perf_counter() - t0)
+        fix = None
+        if frame.truth_rc is not None or frame.dropped:
+            self.frames += 1
+            prior = None
+            if kf.accepted:
+                prior = self.geometry.tissue_to_pixel(kf.position[0], kf.position[1])
+            t0 = time.perf_counter()
+            det = detect_needle(frame.image, prior_rc=prior)
+            self.detect_s.append(time.perf_counter() - t0)
+            if self.debug_frames_left > 0 and self.frames % 20 == 1:
+                self.debug_frames_left -= 1
+                self.debug_overlays.append(
+                    render_debug(
+                        frame.image,
+                        detection_rc=None if det is None else (det.row, det.col),
+                        prediction_rc=prior,
+                        gate=None if prior is None else (prior, 4.0 * DEFAULT_NEEDLE_DIAMETER_PX),
+                        truth_rc=frame.truth_rc,
+                    )
+                )
+            if det is None:
+                self.missed += 1
+            else:
+                self.detections += 1
+                x, y = self.geometry.pixel_to_tissue(det.row, det.col)
+                fix = np.array([float(x), float(y), frame.probe_depth_m])
+                if frame.truth_p_m is not None:
+                    self.det_err_m.append(float(np.hypot(*(fix[:2] - frame.truth_p_m[:2]))))
+        if kf.update(fix):
+            self.consistency['kf'].add_nis(kf.nis, 3)
+        if frame.truth_p_m is not None and kf.accepted:
+            e = kf.position - frame.truth_p_m
+            self.kf_err_m.append(float(np.hypot(e[0], e[1])))
+            pos_p = kf.position_covariance[:2, :2]
+            self.consistency['kf'].add_nees(nees(kf.position[:2], pos_p, frame.truth_p_m[:2]), 2)
+        if self.ukf is not None:
+            if fix is not None:
+                lag = plant.p[2] - frame.probe_depth_m
+                if self.ukf.update_position(fix + lag * self.ukf.tangent):
+                    self.consistency['ukf'].add_nis(self.ukf.nis, 3)
+            self.ori_err_rad.append(orientation_error_rad(self.ukf.rotation, plant.R))
+            self.consistency['ukf'].add_nees(
+                nees(self.ukf.position, self.ukf.P[:3, :3], plant.p), 3
+            )
+            if self.ukf_for_control:
+                u1 = plant.joint_reading().insertion_velocity_mps
+                return TipEstimate(
+                    self.ukf.position.copy(), self.ukf.tangent * u1, self.ukf.rotation.copy(), t
+                )
+        return TipEstimate(kf.position.copy(), kf.velocity.copy(), None, t)
+
+    def stats(self) -> dict[str, Any]:
+        def rms_mm(values: list[float]) -> float:
+            a = np.asarray(values)
+            return float(np.sqrt(np.mean(a * a)) * 1e3) if a.size else math.nan
+
+        out: dict[str, Any] = {
+            'frames': self.frames,
+            'detections': self.detections,
+            'missed': self.missed,
+            'detection_rate': self.detections / self.frames if self.frames else math.nan,
+            'detection_rms_mm': rms_mm(self.det_err_m),
+            'kf_rms_mm': rms_mm(self.kf_err_m),
+            'kf_rejected': self.kf.rejected,
+            'kf_mean_nis': self.consistency['kf'].mean_nis,
+            'kf_mean_nees': self.consistency['kf'].mean_nees,
+            'render_ms_median': float(np.median(self.render_s) * 1e3) if self.render_s else 0.0,
+            'detect_ms_median': float(np.median(self.detect_s) * 1e3) if self.detect_s else 0.0,
+        }
+        if self.ukf is not None:
+            ori = np.degrees(np.asarray(self.ori_err_rad))
+            out['ukf_orientation_rms_deg'] = float(np.sqrt(np.mean(ori**2))) if ori.size else 0.0
+            out['ukf_orientation_final_deg'] = float(ori[-1]) if ori.size else 0.0
+            out['ukf_mean_nis'] = self.consistency['ukf'].mean_nis
+            out['ukf_mean_nees'] = self.consistency['ukf'].mean_nees
+        return out
+
+
+class EMSensing(Sensing):
+    """Rucker's chain: a 5-DOF EM tracker (position + tangent) into the UKF with known inputs."""
+
+    def __init__(self, cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> None:
+        self.sensor = EMSensor(rate_hz=1.0 / cfg.control_period_s, rng=rng)
+        self.ukf = NeedleUKF(
+            curvature_per_m=cfg.curvature_estimate_per_m,
+            initial_position_m=plant.p,
+            initial_rotation=plant.R,
+        )
+        self._inputs = _Inputs(plant)
+
+    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
+        if not first:
+            self.ukf.predict(dt, *self._inputs.since_last(plant, dt))
+        self.ukf.update_em(self.sensor.measure(plant.R, plant.p, stamp_s=t))
+        u1 = plant.joint_reading().insertion_velocity_mps
+        return TipEstimate(
+            self.ukf.position.copy(), self.ukf.tangent * u1, self.ukf.rotation.copy(), t
+        )
+
+    def stats(self) -> dict[str, Any]:
+        return {'accepted': self.ukf.accepted, 'rejected': self.ukf.rejected}
+
+
 def make_sensing(cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> Sensing:
     """The sensing chain named by cfg.feedback."""
     if cfg.feedback == 'kf':
         return PositionKFSensing(cfg, plant, rng)
+    if cfg.feedback == 'ultrasound':
+        return UltrasoundSensing(cfg, plant, rng)
+    if cfg.feedback == 'em':
+        return EMSensing(cfg, plant, rng)
     return GroundTruthSensing(plant)
 
 
@@ -212,6 +398,7 @@ def run_insertion(
         metrics=metrics,
         end_reason=end_reason,
         sensing=sensing.stats(),
+        debug_overlays=getattr(sensing, 'debug_overlays', []),
     )
 
 

@@ -13,11 +13,19 @@ from needle_bringup.studies import (
     rucker_bound,
     rucker_targets,
     rucker_trajectory,
+    tracking,
 )
 
 STUDIES: dict[str, ModuleType] = {
     m.NAME: m
-    for m in (rucker_bound, fallahi_uncertainty, fallahi_table2, rucker_targets, rucker_trajectory)
+    for m in (
+        rucker_bound,
+        fallahi_uncertainty,
+        fallahi_table2,
+        rucker_targets,
+        rucker_trajectory,
+        tracking,
+    )
 }
 
 __all__ = ['STUDIES']

@@ -152,6 +152,17 @@ def progress(console: Console, description: str, total: int) -> Iterator[Any]:
         yield advance
 
 
+def add_feedback_argument(parser: argparse.ArgumentParser, default: str) -> None:
+    parser.add_argument(
+        '--feedback',
+        choices=['ultrasound', 'em', 'kf', 'ground_truth'],
+        default=default,
+        help='sensing in the loop: ultrasound (B-mode frames generated at the probe plane, '
+        'needle detection, Kalman filter), em (5-DOF EM tracker + UKF), kf (noisy position '
+        f'fixes + Kalman filter), ground_truth (exact pose). Default {default}',
+    )
+
+
 def add_workers_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--workers',

@@ -28,6 +28,7 @@ class FallahiTrial:
     inhomogeneity: float = 0.05
     misalignment_sigma_rad: float = np.deg2rad(0.5)
     sensor_sigma_m: float = 2e-4
+    feedback: str = 'kf'
     controller_params: dict = field(default_factory=dict)
 
 
@@ -55,7 +56,7 @@ def run_trial(trial: FallahiTrial, rng: np.random.Generator) -> InsertionResult:
     cfg = LoopConfig(
         control_period_s=FEEDBACK_PERIOD_S,
         duration_s=1.3 * DEPTH_M / INSERTION_SPEED_MPS,
-        feedback='kf',
+        feedback=trial.feedback,
         sensor_sigma_m=(sigma, sigma, sigma),
         depth_end_m=DEPTH_M,
     )

@@ -50,26 +50,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help='trials per case (default 9, as in the paper)',
     )
     common.add_workers_argument(parser)
+    common.add_feedback_argument(parser, 'kf')
     common.add_common_arguments(parser)
 
 
-def _one_trial(job: tuple[int, str, str, int], seed: int):
-    case, tissue, scenario, trial = job
+def _one_trial(job: tuple[int, str, str, int, str], seed: int):
+    case, tissue, scenario, trial, feedback = job
     rng = np.random.default_rng([seed, case, trial])
-    return run_trial(FallahiTrial(tissue=tissue, scenario=scenario), rng)
+    return run_trial(FallahiTrial(tissue=tissue, scenario=scenario, feedback=feedback), rng)
 
 
 def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
     cases_out: list[dict[str, Any]] = []
     runs: dict[int, list] = {}
     jobs = [
-        (case, tissue, scenario, trial)
+        (case, tissue, scenario, trial, args.feedback)
         for case, tissue, scenario in CASES
         for trial in range(args.trials)
     ]
     done: dict[tuple[int, int], Any] = {}
     with common.progress(console, 'fallahi-table2: trials', len(jobs)) as advance:
-        for (case, _tissue, _scenario, trial), r in common.parallel_map(
+        for (case, _tissue, _scenario, trial, _fb), r in common.parallel_map(
             _one_trial, jobs, seed=args.seed, workers=args.workers
         ):
             done[(case, trial)] = r
@@ -93,15 +94,20 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
                 ),
                 'mode_switches_mean': float(np.mean([r.metrics.mode_switches for r in results])),
                 'end_reasons': sorted({r.end_reason for r in results}),
+                'feedback': args.feedback,
+                'sensing': [r.sensing for r in results],
             }
         )
-    result = {'study': NAME, 'seed': args.seed, 'cases': cases_out}
-    _print_table(console, cases_out)
+    result = {'study': NAME, 'seed': args.seed, 'feedback': args.feedback, 'cases': cases_out}
+    _print_table(console, cases_out, args.feedback)
+    _print_sensing(console, cases_out)
     return common.finish(args, console, NAME, result, lambda folder: _plot(runs, folder))
 
 
-def _print_table(console: Console, cases_out: list[dict[str, Any]]) -> None:
-    table = Table(title='Fallahi Table 2 [mm]: paper (experiments) vs ours (simulation)')
+def _print_table(console: Console, cases_out: list[dict[str, Any]], feedback: str) -> None:
+    table = Table(
+        title=f'Fallahi Table 2 [mm]: paper (experiments) vs ours (simulation, {feedback} feedback)'
+    )
     for col in ('case', 'tissue, path', 'axis', 'source', 'MAE', 'std', 'RMSE', 'max'):
         table.add_column(col, justify='right' if col in ('MAE', 'std', 'RMSE', 'max') else 'left')
     for c in cases_out:
@@ -121,6 +127,17 @@ def _print_table(console: Console, cases_out: list[dict[str, Any]]) -> None:
             for c in cases_out
         )
     )
+
+
+def _print_sensing(console: Console, cases_out: list[dict[str, Any]]) -> None:
+    rows = [s for c in cases_out for s in c['sensing'] if 'detection_rms_mm' in s]
+    if rows:
+        rms = np.sqrt(np.nanmean([s['detection_rms_mm'] ** 2 for s in rows]))
+        rate = np.mean([s['detection_rate'] for s in rows])
+        console.print(
+            f'ultrasound detection: rate {rate * 100:.1f} %, error RMS {rms:.3f} mm '
+            f'over {sum(s["frames"] for s in rows)} frames'
+        )
 
 
 def _plot(runs: dict[int, list], out) -> list:

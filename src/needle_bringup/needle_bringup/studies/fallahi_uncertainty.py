@@ -5,8 +5,8 @@ in y) is followed with the controller designed for the nominal k = 0.0025 1/mm
 and the bounds of §4.2, while the true curvature is off by -20 % .. +20 %.
 Fig. 4(a): error norm |e| = sqrt(e_x^2 + e_y^2) vs depth per k; Fig. 4(b): the
 maximum error vs the uncertainty. Like the paper's Simulink study, sensing is
-ideal here (exact position and velocity) so that only the curvature error acts;
-pass --noisy to add the Kalman-filtered sensor of Table 2.
+ideal by default (exact position and velocity) so that only the curvature error acts;
+--feedback ultrasound puts the generated B-mode frames, the detector and the KF in the loop.
 """
 
 from __future__ import annotations
@@ -55,9 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar='P1,P2,...',
         help='curvature errors in percent of the nominal 0.0025 1/mm (default -20,-10,0,10,20)',
     )
-    parser.add_argument(
-        '--noisy', action='store_true', help='use the noisy sensor + KF instead of ideal sensing'
-    )
+    common.add_feedback_argument(parser, 'ground_truth')
     common.add_common_arguments(parser)
 
 
@@ -86,7 +84,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
             cfg = LoopConfig(
                 control_period_s=FEEDBACK_PERIOD_S,
                 duration_s=1.3 * DEPTH_M / INSERTION_SPEED_MPS,
-                feedback='kf' if args.noisy else 'ground_truth',
+                feedback=args.feedback,
                 depth_end_m=DEPTH_M,
             )
             r = run_insertion(plant, controller, cfg, rng, path=path)
@@ -119,7 +117,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
         'paper (Fig. 4): the error is larger for smaller curvature; the maximum error is '
         'largest for the smallest k.'
     )
-    result = {'study': NAME, 'seed': args.seed, 'noisy': bool(args.noisy), 'cases': rows}
+    result = {'study': NAME, 'seed': args.seed, 'feedback': args.feedback, 'cases': rows}
     return common.finish(args, console, NAME, result, lambda folder: _plot(runs, rows, folder))
 
 

@@ -6,10 +6,10 @@ lambda1 = 5 mm/s, lambda2 = 2 pi rad/s, epsilon = 10 deg, insertion stopped when
 e_z <= 0. Table III: phantom targets that move during insertion (tissue pushed
 near the target) by 9.1, 6.5, 11.3 and 10.3 mm; the law sees the moving
 target at every update. The robot's stages (PID, speed and acceleration
-limits) are in the loop; the tip pose is fed back exactly (an ideal stand-in
-for the paper's EM tracker + Kalman filter, which arrives with the tracker
-issue), so the remaining error is the law's own plus the robot's lag and the
-tissue's inhomogeneity.
+limits) are in the loop. Sensing (--feedback): em (default, as the paper: a
+5-DOF EM tracker, 0.4 mm / 0.2 deg noise per axis, and a UKF on the unicycle
+model with the fitted curvature), ultrasound (generated frames, detection and
+the same UKF on position fixes), or ground_truth.
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default='1,2,3',
         help='which tables to run, comma-separated from 1,2,3 (default all)',
     )
+    common.add_feedback_argument(parser, 'em')
     common.add_common_arguments(parser)
 
 
@@ -62,6 +63,7 @@ def hit_target(
     *,
     inhomogeneity: float,
     motion=None,
+    feedback: str = 'em',
 ) -> InsertionResult:
     tissue = builders.make_tissue(tissue_name, rng, inhomogeneity=inhomogeneity, motion=motion)
     plant = builders.make_plant(tissue)
@@ -75,7 +77,11 @@ def hit_target(
     cfg = LoopConfig(
         control_period_s=CONTROL_PERIOD_S,
         duration_s=3.0 * depth / LAMBDA1_MPS,
-        feedback='ground_truth',
+        feedback=feedback,
+        # Rucker's law needs the full pose: with ultrasound the UKF runs on the fixes too.
+        orientation=feedback == 'ultrasound',
+        # Rucker §IX-A: the filter's curvature came from a fit to a straight insertion.
+        curvature_estimate_per_m=builders.preset_curvature(tissue_name),
     )
     return run_insertion(plant, controller, cfg, rng, target_m=target_m)
 
@@ -102,6 +108,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
     total = (len(phantom) if 1 in tables else 0) + (len(liver) if 2 in tables else 0)
     total += len(profiles) if 3 in tables else 0
     out: dict[str, Any] = {
+        'feedback': args.feedback,
         'study': NAME,
         'seed': args.seed,
         'phantom': [],
@@ -119,7 +126,9 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
             for i, (target_mm, paper_err) in enumerate(targets):
                 rng = np.random.default_rng([args.seed, table_no, i])
                 target = np.asarray(target_mm, dtype=float) * 1e-3
-                r = hit_target(tissue, target, rng, inhomogeneity=args.inhomogeneity)
+                r = hit_target(
+                    tissue, target, rng, inhomogeneity=args.inhomogeneity, feedback=args.feedback
+                )
                 runs[key].append(r)
                 out[key].append(
                     {
@@ -142,6 +151,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
                     rng,
                     inhomogeneity=args.inhomogeneity,
                     motion=case.motion,
+                    feedback=args.feedback,
                 )
                 runs['deformation'].append(r)
                 moved = float(np.linalg.norm(r.desired_m[-1] - DEFORMATION_TARGET_M) * 1e3)
