@@ -1,22 +1,35 @@
-"""needle_tracker: sensor models and Kalman filtering of the needle tip (ROS-free core).
+"""needle_tracker: tip sensing for needle steering (ROS-free core).
 
-See the package README section in the repository README.
+Position sensor and constant-velocity Kalman filter (Fallahi §4.2), transverse B-mode image
+generation at the probe plane, needle detection, the UKF on the needle kinematics, the 5-DOF
+EM tracker model, and NEES/NIS consistency helpers.
 """
 
-from __future__ import annotations
-
-from needle_tracker.errors import MeasurementError, NeedleTrackerError, TrackerConfigError
-from needle_tracker.kalman import DeflectionKF, interleave, nees, nis
-from needle_tracker.sensors import FALLAHI_UPDATE_PERIOD_S, PositionSensor
+from needle_tracker.consistency import ConsistencyStats, chi2_band
+from needle_tracker.detector import Detection, detect_needle
+from needle_tracker.em import EMReading, EMSensor
+from needle_tracker.errors import DetectorInputError, ImagingError, TrackerConfigError
+from needle_tracker.geometry import ImageGeometry
+from needle_tracker.imaging import Frame, ImagerParams, UltrasoundImager
+from needle_tracker.kalman import DeflectionKF
+from needle_tracker.sensors import PositionSensor
+from needle_tracker.ukf import NeedleUKF
 
 __all__ = [
-    'FALLAHI_UPDATE_PERIOD_S',
+    'ConsistencyStats',
     'DeflectionKF',
-    'MeasurementError',
-    'NeedleTrackerError',
+    'Detection',
+    'DetectorInputError',
+    'EMReading',
+    'EMSensor',
+    'Frame',
+    'ImageGeometry',
+    'ImagerParams',
+    'ImagingError',
+    'NeedleUKF',
     'PositionSensor',
     'TrackerConfigError',
-    'interleave',
-    'nees',
-    'nis',
+    'UltrasoundImager',
+    'chi2_band',
+    'detect_needle',
 ]
