@@ -15,6 +15,8 @@ HERE = Path(__file__).parent
 BENCHES = [
     ('bench_core.py', []),
     ('bench_studies.py', []),
+    ('bench_imaging.py', []),
+    ('bench_detector.py', []),
     ('bench_rclpy_zenoh.py', []),
     ('bench_cli_hz.py', []),
     ('bench_bag.py', ['--skip-rss']),

@@ -38,7 +38,7 @@ NAME = 'tracking'
 HELP = 'Ultrasound tracking: detection, KF and UKF accuracy, NEES/NIS, timing'
 
 # Noise levels of the generated frames: speckle strength and electronic noise floor [dB].
-LEVELS = {'low': (0.6, -60.0), 'default': (1.0, -52.0), 'high': (1.5, -44.0)}
+LEVELS = {'low': (0.6, -60.0), 'default': (1.0, -52.0), 'high': (1.0, -42.0)}
 DISTRACTORS = {'none': (0, 0), 'distractors': (3, 8)}
 
 
