@@ -169,6 +169,17 @@ class _Inputs:
         return u1, u2
 
 
+# KF tuning for detector fixes (checked with `needle study tracking`: mean lateral NEES 1.7 for
+# 2 expected, NIS 2.0 with the exact probe depth). Fix noise per axis 0.135 mm: the detector's
+# 0.19 mm radial RMS over two axes; the probe depth comes from the stage encoder (20 um); a
+# white-acceleration density 10x the position-sensor default lets the filter follow the
+# deflection the PWM-switched bevel produces without lagging behind it.
+ULTRASOUND_KF_PARAMS: dict[str, Any] = {
+    'accel_psd_m2ps3': (2e-10, 2e-10, 1e-9),
+    'measurement_sigma_m': (1.35e-4, 1.35e-4, 2e-5),
+}
+
+
 class UltrasoundSensing(Sensing):
     """Fallahi's chain: a transverse B-mode frame at the probe plane each tick, the needle
     detected in it (gated by the filter's prediction), fixes into the constant-velocity KF.
@@ -183,9 +194,8 @@ class UltrasoundSensing(Sensing):
         self.geometry = ImageGeometry()
         self.imager = UltrasoundImager(self.geometry, ImagerParams(**cfg.imager_params), rng=rng)
         lag = self.imager.params.probe_lag_m
-        self.kf = DeflectionKF(
-            initial_position_m=plant.p - np.array([0.0, 0.0, lag]), **cfg.kf_params
-        )
+        kf_params = {**ULTRASOUND_KF_PARAMS, **cfg.kf_params}
+        self.kf = DeflectionKF(initial_position_m=plant.p - np.array([0.0, 0.0, lag]), **kf_params)
         self.ukf = None
         self.ukf_for_control = cfg.orientation
         self.debug_frames_left = cfg.debug_frames
