@@ -9,6 +9,8 @@
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-filterpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>needle_plant</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
