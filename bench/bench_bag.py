@@ -17,13 +17,13 @@ import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import time
-from contextlib import contextmanager
 from pathlib import Path
+
+from _router import private_router  # bench/_router.py (the script folder is on sys.path)
 
 ROS2 = shutil.which('ros2') or str(Path(sys.executable).parent / 'ros2')
 IMAGE_TOPIC = '/bench/image'
@@ -31,42 +31,6 @@ FAST_TOPICS = [f'/bench/fast{i}' for i in range(4)]
 IMAGE_HZ = 20.0
 FAST_HZ = 1000.0
 CLK_TCK = os.sysconf('SC_CLK_TCK')
-
-
-def free_port() -> int:
-    """A free loopback TCP port."""
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
-@contextmanager
-def private_router():
-    """A router on a free loopback port; yields the environment for nodes on it."""
-    port = free_port()
-    endpoint = f'tcp/127.0.0.1:{port}'
-    env = dict(os.environ)
-    env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["{endpoint}"]'
-    env['ROS_DOMAIN_ID'] = str(100 + port % 100)
-    env['ZENOH_ROUTER_CHECK_ATTEMPTS'] = '-1'
-    env['PYTHONUNBUFFERED'] = '1'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'rclpy_zenoh.router', '--listen', endpoint],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(('127.0.0.1', port)) == 0:
-                break
-        time.sleep(0.05)
-    try:
-        yield env
-    finally:
-        proc.terminate()
-        proc.wait(10)
 
 
 def cpu_seconds(pid: int) -> float:
@@ -234,7 +198,10 @@ def main() -> None:
         publish(args.publish, args.with_fast)
         return
     figures: dict = {}
-    with private_router() as env, tempfile.TemporaryDirectory(prefix='bench_bag_') as tmp:
+    with (
+        private_router(ZENOH_ROUTER_CHECK_ATTEMPTS='-1', PYTHONUNBUFFERED='1') as env,
+        tempfile.TemporaryDirectory(prefix='bench_bag_') as tmp,
+    ):
         if not args.skip_throughput:
             figures['throughput'] = run(env, Path(tmp), 'mixed', args.duration_s, True, [])
             print(json.dumps({'throughput': figures['throughput']}, indent=2), flush=True)

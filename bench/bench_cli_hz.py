@@ -10,26 +10,20 @@ every reported average and the last one, and exits 1 when the last is outside th
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from _router import private_router  # bench/_router.py (the script folder is on sys.path)
+
 ROOT = Path(__file__).resolve().parent.parent
 TALKER = ROOT / 'tests' / 'rclpy_zenoh' / 'fixtures' / 'cli_talker.py'
 TOLERANCE = 0.02
 _RATE = re.compile(r'^average rate: ([0-9.]+)$')
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return int(s.getsockname()[1])
 
 
 def _ros2() -> list[str]:
@@ -38,16 +32,6 @@ def _ros2() -> list[str]:
         return [str(exe)]
     found = shutil.which('ros2')
     return [found] if found else [sys.executable, '-m', 'rclpy_zenoh.ros2cli.main']
-
-
-def _wait_port(port: int, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(('127.0.0.1', port)) == 0:
-                return
-        time.sleep(0.05)
-    raise RuntimeError(f'router on port {port} did not start within {timeout_s} s')
 
 
 def _stop(proc: subprocess.Popen) -> None:
@@ -66,20 +50,13 @@ def main() -> int:
     parser.add_argument('--rate', type=float, default=1000.0, help='publisher rate, Hz')
     parser.add_argument('--seconds', type=float, default=10.0, help='how long hz runs, s')
     args = parser.parse_args()
-    port = _free_port()
-    env = dict(os.environ)
-    env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["tcp/127.0.0.1:{port}"]'
-    env['ROS_DOMAIN_ID'] = str(100 + port % 100)
-    env['ZENOH_ROUTER_CHECK_ATTEMPTS'] = '-1'
-    env['PYTHONUNBUFFERED'] = '1'
     procs: list[subprocess.Popen] = []
+    with private_router(ZENOH_ROUTER_CHECK_ATTEMPTS='-1', PYTHONUNBUFFERED='1') as env:
+        return _measure(args, env, procs)
+
+
+def _measure(args: argparse.Namespace, env: dict[str, str], procs: list) -> int:
     try:
-        router = subprocess.Popen(
-            [sys.executable, '-m', 'rclpy_zenoh.router', '--listen', f'tcp/127.0.0.1:{port}'],
-            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        )  # fmt: skip
-        procs.append(router)
-        _wait_port(port, 10.0)
         talker = subprocess.Popen(
             [sys.executable, str(TALKER), '--rate', str(args.rate)],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,

@@ -9,53 +9,18 @@ ROS domain, in separate processes, so the figures include the middleware.
 from __future__ import annotations
 
 import argparse
-import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+from _router import private_router  # bench/_router.py (the script folder is on sys.path)
 
 HERE = Path(__file__).parent
 PROCS = HERE / 'procs'
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
-@contextmanager
-def private_router():
-    port = free_port()
-    endpoint = f'tcp/127.0.0.1:{port}'
-    env = dict(os.environ)
-    env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["{endpoint}"]'
-    env['ROS_DOMAIN_ID'] = str(100 + port % 100)
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'rclpy_zenoh.router', '--listen', endpoint],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(('127.0.0.1', port)) == 0:
-                break
-        time.sleep(0.05)
-    try:
-        os.environ.update({k: env[k] for k in ('ZENOH_CONFIG_OVERRIDE', 'ROS_DOMAIN_ID')})
-        yield env
-    finally:
-        proc.terminate()
-        proc.wait(10)
 
 
 def start(script: str, env, *extra: str) -> subprocess.Popen:
