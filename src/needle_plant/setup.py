@@ -22,6 +22,8 @@ setup(
     license='Apache-2.0',
     python_requires='>=3.11',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'plant_node = needle_plant.plant_node:main',
+        ],
     },
 )

@@ -16,12 +16,15 @@ setup(
     maintainer='needle-steering maintainers',
     maintainer_email='maintainers@needle-steering.invalid',
     description=(
-        'Needle tip sensing: position sensor models and '
-        'Kalman filtering (filterpy) for bevel-tip needle steering.'
+        'Needle tip sensing for bevel-tip needle steering: the ultrasound imager node and '
+        'the tracker node (detection, Kalman filter, UKF, EM tracker model).'
     ),
     license='Apache-2.0',
     python_requires='>=3.11',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'imager_node = needle_tracker.imager_node:main',
+            'tracker_node = needle_tracker.tracker_node:main',
+        ],
     },
 )

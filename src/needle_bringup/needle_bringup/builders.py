@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from needle_bringup.errors import StudyError
 from needle_planner.paths import DesiredPath, StraightLine, plan_obstacle_path
-from needle_plant.kinematics import rotation_from_angles
-from needle_plant.plant import NeedlePlant
-from needle_plant.robot import IdealRobot
+from needle_plant.build import make_plant, make_tissue
 from needle_plant.tissue import (
-    MotionProfile,
     RuckerDeformationCase,
-    Tissue,
     get_preset,
     rucker_deformation_profiles,
 )
@@ -29,49 +23,6 @@ __all__ = [
 def preset_curvature(name: str) -> float:
     """Nominal curvature [1/m] of a tissue preset."""
     return get_preset(name).curvature_per_m
-
-
-def make_tissue(
-    preset: str | None,
-    rng: np.random.Generator,
-    *,
-    curvature_per_m: float | None = None,
-    inhomogeneity: float = 0.05,
-    motion: MotionProfile | None = None,
-) -> Tissue:
-    """A tissue from a preset; with curvature_per_m None and a preset that has a range,
-    the true curvature is drawn uniformly within the range (a trial's tissue sample)."""
-    if preset is None:
-        if curvature_per_m is None:
-            raise StudyError('make_tissue needs a preset name or curvature_per_m')
-        return Tissue(
-            None,
-            curvature_per_m=curvature_per_m,
-            inhomogeneity=inhomogeneity,
-            rng=rng,
-            motion=motion,
-        )
-    p = get_preset(preset)
-    if curvature_per_m is None:
-        lo, hi = p.curvature_range_per_m
-        curvature_per_m = float(rng.uniform(lo, hi)) if hi > lo else p.curvature_per_m
-    return Tissue(
-        p, curvature_per_m=curvature_per_m, inhomogeneity=inhomogeneity, rng=rng, motion=motion
-    )
-
-
-def make_plant(
-    tissue: Tissue,
-    *,
-    alpha0_rad: float = 0.0,
-    beta0_rad: float = 0.0,
-    gamma0_rad: float = 0.0,
-    ideal_robot: bool = False,
-) -> NeedlePlant:
-    """A plant with the tip at the entry point, tilted by the Kallem-Cowan angles given."""
-    R0 = rotation_from_angles(alpha0_rad, beta0_rad, gamma0_rad)
-    robot = IdealRobot() if ideal_robot else None
-    return NeedlePlant(tissue, robot, R0=R0, p0=np.zeros(3), roll_offset_rad=gamma0_rad)
 
 
 def fallahi_path(scenario: str, *, depth_m: float, k_min_per_m: float) -> DesiredPath:

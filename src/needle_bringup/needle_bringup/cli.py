@@ -1,10 +1,13 @@
 """The `needle` command.
 
+    needle run [SCENARIO] [options] the node graph of a scenario, each node a process, recorded
+    needle analyze BAG              metrics table and plots of a recorded run
+    needle replay BAG               re-publish a bag with /clock (e.g. for another tracker)
+    needle scenarios                list the scenarios
     needle study NAME [options]     batch reproductions of the papers (in-process)
     needle studies                  list the studies
 
-The node-graph verbs (`run`, `analyze`, `replay`, `scenarios`) arrive with the
-ROS nodes; the studies call the same cores the nodes will.
+The studies and the node graph call the same ROS-free cores.
 """
 
 from __future__ import annotations
@@ -21,6 +24,11 @@ from needle_bringup.studies import STUDIES
 __all__ = ['build_parser', 'main']
 
 _EPILOG = """examples:
+  needle run                                the default scenario (Fallahi case 1) as a node graph
+  needle run rucker_phantom --seed 3        Rucker Table I target 1, seed 3
+  needle run fallahi_case2 --rate realtime  paced by the wall clock (the plant never waits)
+  needle analyze bags/fallahi_case1_<stamp> metrics and plots of a recorded run
+  needle scenarios                          the scenarios and what they reproduce
   needle study fallahi-table2               Fallahi Table 2 (3 cases x 9 trials)
   needle study fallahi-table2 --trials 3    quicker, 3 trials per case
   needle study rucker-bound --json out.json Rucker Fig. 2 (1000 cases) with JSON
@@ -54,7 +62,56 @@ def build_parser() -> argparse.ArgumentParser:
         module.add_arguments(sub)
         sub.set_defaults(func=module.run)
     verbs.add_parser('studies', help='list the studies')
+    _add_graph_verbs(verbs)
     return parser
+
+
+def _add_graph_verbs(verbs) -> None:
+    from needle_bringup import analysis, replay, run
+
+    sub = verbs.add_parser(
+        'run',
+        help='run a scenario as a node graph (one process per node), recorded to a bag',
+        description=(run.__doc__ or '').strip(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    run.add_arguments(sub)
+    sub.set_defaults(func=run.run)
+    sub = verbs.add_parser(
+        'analyze',
+        help='metrics table and plots of a recorded run',
+        description=(analysis.__doc__ or '').strip(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    analysis.add_arguments(sub)
+    sub.set_defaults(func=analysis.run)
+    sub = verbs.add_parser(
+        'replay',
+        help='re-publish a recorded run with /clock (ros2 bag play)',
+        description=(replay.__doc__ or '').strip(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    replay.add_arguments(sub)
+    sub.set_defaults(func=replay.run)
+    verbs.add_parser(
+        'scenarios',
+        help='list the scenarios of `needle run`',
+        description='The scenario files shipped in needle_bringup/scenarios, with descriptions.',
+    )
+
+
+def _print_scenarios(console: Console) -> None:
+    from rich.table import Table
+
+    from needle_bringup.scenario import DEFAULT_SCENARIO, scenario_descriptions
+
+    table = Table(title='needle run SCENARIO')
+    table.add_column('scenario')
+    table.add_column('description')
+    for name, description in scenario_descriptions():
+        label = f'{name} (default)' if name == DEFAULT_SCENARIO else name
+        table.add_row(label, description)
+    console.print(table)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -66,8 +123,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, module in STUDIES.items():
             console.print(f'{name:22s} {module.HELP}')
         return 0
+    if args.verb == 'scenarios':
+        _print_scenarios(console)
+        return 0
     try:
-        args.func(args, console)
+        result = args.func(args, console)
     except NeedleBringupError as err:
         console.print(f'error: {err}', style='red')
         return 2
@@ -78,7 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         console.print('interrupted', style='yellow')
         return 130
-    return 0
+    # Graph verbs return their exit status; studies return their result dict.
+    return result if isinstance(result, int) and not isinstance(result, bool) else 0
 
 
 if __name__ == '__main__':

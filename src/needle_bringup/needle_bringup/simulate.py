@@ -21,15 +21,11 @@ from needle_bringup.errors import NeedleBringupError
 from needle_bringup.metrics import InsertionMetrics, insertion_metrics
 from needle_controller.base import Controller, ControllerInput, JointReading, TipEstimate
 from needle_plant.plant import NeedlePlant
+from needle_tracker.chain import ImagerCore, TrackerCore, TrackOutput
 from needle_tracker.consistency import ConsistencyStats
-from needle_tracker.detector import DEFAULT_NEEDLE_DIAMETER_PX, detect_needle
-from needle_tracker.em import EMSensor
-from needle_tracker.geometry import ImageGeometry
-from needle_tracker.imaging import ImagerParams, UltrasoundImager
-from needle_tracker.kalman import DeflectionKF, nees
-from needle_tracker.overlay import render_debug
-from needle_tracker.sensors import PositionSensor
-from needle_tracker.ukf import NeedleUKF, orientation_error_rad
+from needle_tracker.imaging import ImagerParams
+from needle_tracker.kalman import nees
+from needle_tracker.ukf import orientation_error_rad
 
 __all__ = ['InsertionResult', 'LoopConfig', 'desired_at', 'run_insertion']
 
@@ -110,104 +106,126 @@ def _validate(cfg: LoopConfig) -> None:
 
 
 class Sensing:
-    """How the controller learns where the tip is: one estimate per control tick."""
+    """How the controller learns where the tip is: one estimate per control tick.
 
-    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
-        raise NotImplementedError
+    The chains are needle_tracker.chain.TrackerCore (and ImagerCore for ultrasound), the
+    same objects the tracker and imager nodes run; these classes only feed them the plant's
+    readings and keep the truth-based statistics for the study reports.
+    """
+
+    core: TrackerCore
+
+    def __init__(
+        self,
+        cfg: LoopConfig,
+        plant: NeedlePlant,
+        rng: np.random.Generator,
+        *,
+        frame_period_s: float | None = None,
+    ) -> None:
+        self.core = TrackerCore(
+            _tracker_params(cfg, frame_period_s),
+            rng=rng,
+            initial_rotation=plant.R,
+            kf_params=cfg.kf_params,
+            ukf_passenger=cfg.ukf_passenger,
+        )
+
+    def estimate(
+        self, plant: NeedlePlant, t: float, dt: float, *, first: bool, frame_tick: bool = True
+    ) -> TipEstimate:
+        """This tick's estimate; the sensors measure only when frame_tick."""
+        out = self.core.step(
+            t,
+            _joints(plant),
+            frame_tick=frame_tick,
+            truth_p=plant.p,
+            truth_R=plant.R,
+        )
+        return _tip_estimate(out, t)
 
     def stats(self) -> dict[str, Any]:
         """Counters for reports (detections, rejections, ...)."""
         return {}
 
 
+def _tracker_params(cfg: LoopConfig, frame_period_s: float | None) -> dict[str, Any]:
+    sigma = tuple(float(v) for v in np.broadcast_to(cfg.sensor_sigma_m, (3,)))
+    return {
+        'control_period_s': cfg.control_period_s,
+        'frame_period_s': cfg.control_period_s if frame_period_s is None else frame_period_s,
+        'feedback': cfg.feedback,
+        'orientation': cfg.orientation and cfg.feedback == 'ultrasound',
+        'curvature_estimate_per_m': cfg.curvature_estimate_per_m,
+        'sensor_sigma_m': sigma,
+        'probe_lag_m': float(cfg.imager_params.get('probe_lag_m', ImagerParams.probe_lag_m)),
+        'debug_image': cfg.debug_frames > 0,
+    }
+
+
+def _joints(plant: NeedlePlant) -> tuple[float, float, float, float]:
+    enc = plant.joint_reading()
+    return (
+        float(enc.insertion_m),
+        float(enc.rotation_rad),
+        float(enc.insertion_velocity_mps),
+        float(enc.rotation_velocity_radps),
+    )
+
+
+def _tip_estimate(out: TrackOutput, t: float) -> TipEstimate:
+    rotation = None if out.rotation is None else out.rotation.copy()
+    return TipEstimate(out.position.copy(), out.velocity.copy(), rotation, t)
+
+
 class GroundTruthSensing(Sensing):
     """Exact pose; velocity from the last control period (an ideal tracker)."""
 
-    def __init__(self, plant: NeedlePlant) -> None:
-        self._prev = plant.p.copy()
-
-    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
-        p = plant.p.copy()
-        vel = np.zeros(3) if first else (p - self._prev) / dt
-        self._prev = p
-        return TipEstimate(p, vel, plant.R.copy(), t)
-
 
 class PositionKFSensing(Sensing):
-    """Noisy position fixes at the control rate into the constant-velocity KF (Fallahi §4.2)."""
-
-    def __init__(self, cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> None:
-        dt = cfg.control_period_s
-        self.sensor = PositionSensor(sigma_m=cfg.sensor_sigma_m, rate_hz=1.0 / dt, rng=rng)
-        self.kf = DeflectionKF(
-            initial_position_m=self.sensor.measure(plant.p),
-            measurement_sigma_m=cfg.sensor_sigma_m,
-            **cfg.kf_params,
-        )
-
-    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
-        self.kf.step(0.0 if first else dt, self.sensor.measure(plant.p))
-        return TipEstimate(self.kf.position.copy(), self.kf.velocity.copy(), None, t)
+    """Noisy position fixes on frame ticks into the constant-velocity KF (Fallahi §4.2)."""
 
     def stats(self) -> dict[str, Any]:
-        return {'rejected': self.kf.rejected, 'accepted': self.kf.accepted}
+        return {'rejected': self.core.kf.rejected, 'accepted': self.core.kf.accepted}
 
 
-class _Inputs:
-    """Insertion and rotation inputs over the last control period, from the encoders."""
+class EMSensing(Sensing):
+    """Rucker's chain: a 5-DOF EM tracker (position + tangent) into the UKF with known inputs."""
 
-    def __init__(self, plant: NeedlePlant) -> None:
-        enc = plant.joint_reading()
-        self._prev = (enc.insertion_m, enc.rotation_rad)
-
-    def since_last(self, plant: NeedlePlant, dt: float) -> tuple[float, float]:
-        enc = plant.joint_reading()
-        ins, rot = enc.insertion_m, enc.rotation_rad
-        u1 = (ins - self._prev[0]) / dt if dt > 0 else 0.0
-        u2 = (rot - self._prev[1]) / dt if dt > 0 else 0.0
-        self._prev = (ins, rot)
-        return u1, u2
-
-
-# KF tuning for detector fixes (checked with `needle study tracking`: mean lateral NEES 1.7 for
-# 2 expected, NIS 2.0 with the exact probe depth). Fix noise per axis 0.135 mm: the detector's
-# 0.19 mm radial RMS over two axes; the probe depth comes from the stage encoder (20 um); a
-# white-acceleration density 10x the position-sensor default lets the filter follow the
-# deflection the PWM-switched bevel produces without lagging behind it.
-ULTRASOUND_KF_PARAMS: dict[str, Any] = {
-    'accel_psd_m2ps3': (2e-10, 2e-10, 1e-9),
-    'measurement_sigma_m': (1.35e-4, 1.35e-4, 2e-5),
-}
+    def stats(self) -> dict[str, Any]:
+        return {'accepted': self.core.ukf.accepted, 'rejected': self.core.ukf.rejected}
 
 
 class UltrasoundSensing(Sensing):
-    """Fallahi's chain: a transverse B-mode frame at the probe plane each tick, the needle
-    detected in it (gated by the filter's prediction), fixes into the constant-velocity KF.
+    """Fallahi's chain: a transverse B-mode frame at the probe plane on each frame tick, the
+    needle detected in it (gated by the filter's prediction), fixes into the constant-velocity
+    KF; with `orientation` also the UKF for the full pose (TrackerCore, 'ultrasound').
 
-    The probe follows the tip with a lag, so the fix is the shaft point at the probe depth,
-    as in the lab. With `orientation`, the same fixes also drive the UKF on the needle
-    kinematics (known inputs from the encoders), which gives the full tip pose; the shaft
-    point is moved to the tip along the estimated tangent (lag << 1/k).
+    The frames come from an ImagerCore fed the tip pose each tick, as the imager node is.
+    The truth is used here only for the report statistics; the chain never sees it.
     """
 
-    def __init__(self, cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> None:
-        self.geometry = ImageGeometry()
-        self.imager = UltrasoundImager(self.geometry, ImagerParams(**cfg.imager_params), rng=rng)
-        lag = self.imager.params.probe_lag_m
-        kf_params = {**ULTRASOUND_KF_PARAMS, **cfg.kf_params}
-        self.kf = DeflectionKF(initial_position_m=plant.p - np.array([0.0, 0.0, lag]), **kf_params)
-        self.ukf = None
-        self.ukf_for_control = cfg.orientation
+    def __init__(
+        self,
+        cfg: LoopConfig,
+        plant: NeedlePlant,
+        rng: np.random.Generator,
+        *,
+        frame_period_s: float | None = None,
+    ) -> None:
+        tracker_params = _tracker_params(cfg, frame_period_s)
+        self.imager = ImagerCore(
+            {
+                'control_period_s': tracker_params['control_period_s'],
+                'frame_period_s': tracker_params['frame_period_s'],
+                **cfg.imager_params,
+            },
+            rng=rng,
+        )
+        super().__init__(cfg, plant, rng, frame_period_s=frame_period_s)
+        self.geometry = self.imager.geometry
         self.debug_frames_left = cfg.debug_frames
         self.debug_overlays: list[NDArray[np.uint8]] = []
-        if cfg.orientation or cfg.ukf_passenger:
-            self.ukf = NeedleUKF(
-                curvature_per_m=cfg.curvature_estimate_per_m,
-                initial_position_m=plant.p,
-                initial_rotation=plant.R,
-            )
-            self._inputs = _Inputs(plant)
-        self.frames = self.detections = self.missed = 0
         self.det_err_m: list[float] = []
         # Evaluation against the simulation's truth (reports only; the loop never sees it).
         self.kf_err_m: list[float] = []
@@ -216,84 +234,68 @@ class UltrasoundSensing(Sensing):
         self.render_s: list[float] = []
         self.detect_s: list[float] = []
 
-    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
-        kf = self.kf
-        kf.predict(0.0 if first else dt)
-        if self.ukf is not None and not first:
-            self.ukf.predict(dt, *self._inputs.since_last(plant, dt))
-        t0 = time.perf_counter()  # wall clock for the timing report only
-        frame = self.imager.render(plant.history, plant.p)
-        self.render_s.append(time.perf_counter() - t0)
-        fix = None
-        if frame.truth_rc is not None or frame.dropped:
-            self.frames += 1
-            prior = None
-            if kf.accepted:
-                prior = self.geometry.tissue_to_pixel(kf.position[0], kf.position[1])
-            t0 = time.perf_counter()
-            det = detect_needle(frame.image, prior_rc=prior)
-            self.detect_s.append(time.perf_counter() - t0)
-            if self.debug_frames_left > 0 and self.frames % 20 == 1:
+    def estimate(
+        self, plant: NeedlePlant, t: float, dt: float, *, first: bool, frame_tick: bool = True
+    ) -> TipEstimate:
+        core = self.core
+        self.imager.observe(t, plant.p, plant.R)
+        frame = None
+        if frame_tick:
+            t0 = time.perf_counter()  # wall clock for the timing report only
+            frame = self.imager.render(t)
+            self.render_s.append(time.perf_counter() - t0)
+        out = core.step(
+            t,
+            _joints(plant),
+            frame_tick=frame_tick,
+            image=None if frame is None else frame.image,
+            probe_depth_m=None if frame is None else frame.probe_depth_m,
+        )
+        kf, ukf = core.kf, core.ukf
+        if frame is not None:
+            self.detect_s.append(core.last_detect_wall_s)
+            if self.debug_frames_left > 0 and core.frames % 20 == 1:
                 self.debug_frames_left -= 1
-                self.debug_overlays.append(
-                    render_debug(
-                        frame.image,
-                        detection_rc=None if det is None else (det.row, det.col),
-                        prediction_rc=prior,
-                        gate=None if prior is None else (prior, 4.0 * DEFAULT_NEEDLE_DIAMETER_PX),
-                        truth_rc=frame.truth_rc,
-                    )
+                self.debug_overlays.append(core.render_debug(truth_rc=frame.truth_rc))
+            fix = core.last_fix
+            if fix is not None and frame.truth_p_m is not None:
+                self.det_err_m.append(float(np.hypot(*(fix[:2] - frame.truth_p_m[:2]))))
+            if core.kf_updated:
+                self.consistency['kf'].add_nis(kf.nis, 3)
+            if frame.truth_p_m is not None and kf.accepted:
+                e = kf.position - frame.truth_p_m
+                self.kf_err_m.append(float(np.hypot(e[0], e[1])))
+                pos_p = kf.position_covariance[:2, :2]
+                self.consistency['kf'].add_nees(
+                    nees(kf.position[:2], pos_p, frame.truth_p_m[:2]), 2
                 )
-            if det is None:
-                self.missed += 1
-            else:
-                self.detections += 1
-                x, y = self.geometry.pixel_to_tissue(det.row, det.col)
-                fix = np.array([float(x), float(y), frame.probe_depth_m])
-                if frame.truth_p_m is not None:
-                    self.det_err_m.append(float(np.hypot(*(fix[:2] - frame.truth_p_m[:2]))))
-        if kf.update(fix):
-            self.consistency['kf'].add_nis(kf.nis, 3)
-        if frame.truth_p_m is not None and kf.accepted:
-            e = kf.position - frame.truth_p_m
-            self.kf_err_m.append(float(np.hypot(e[0], e[1])))
-            pos_p = kf.position_covariance[:2, :2]
-            self.consistency['kf'].add_nees(nees(kf.position[:2], pos_p, frame.truth_p_m[:2]), 2)
-        if self.ukf is not None:
-            if fix is not None:
-                lag = plant.p[2] - frame.probe_depth_m
-                if self.ukf.update_position(fix + lag * self.ukf.tangent):
-                    self.consistency['ukf'].add_nis(self.ukf.nis, 3)
-            self.ori_err_rad.append(orientation_error_rad(self.ukf.rotation, plant.R))
-            self.consistency['ukf'].add_nees(
-                nees(self.ukf.position, self.ukf.P[:3, :3], plant.p), 3
-            )
-            if self.ukf_for_control:
-                u1 = plant.joint_reading().insertion_velocity_mps
-                return TipEstimate(
-                    self.ukf.position.copy(), self.ukf.tangent * u1, self.ukf.rotation.copy(), t
-                )
-        return TipEstimate(kf.position.copy(), kf.velocity.copy(), None, t)
+        if ukf is not None:
+            if core.ukf_updated:
+                self.consistency['ukf'].add_nis(ukf.nis, 3)
+            self.ori_err_rad.append(orientation_error_rad(ukf.rotation, plant.R))
+            self.consistency['ukf'].add_nees(nees(ukf.position, ukf.P[:3, :3], plant.p), 3)
+        return _tip_estimate(out, t)
 
     def stats(self) -> dict[str, Any]:
         def rms_mm(values: list[float]) -> float:
             a = np.asarray(values)
             return float(np.sqrt(np.mean(a * a)) * 1e3) if a.size else math.nan
 
+        core = self.core
         out: dict[str, Any] = {
-            'frames': self.frames,
-            'detections': self.detections,
-            'missed': self.missed,
-            'detection_rate': self.detections / self.frames if self.frames else math.nan,
+            'frames': core.frames,
+            'detections': core.detections,
+            'missed': core.missed,
+            'detection_rate': core.detections / core.frames if core.frames else math.nan,
             'detection_rms_mm': rms_mm(self.det_err_m),
             'kf_rms_mm': rms_mm(self.kf_err_m),
-            'kf_rejected': self.kf.rejected,
+            'kf_rejected': core.kf.rejected,
             'kf_mean_nis': self.consistency['kf'].mean_nis,
             'kf_mean_nees': self.consistency['kf'].mean_nees,
             'render_ms_median': float(np.median(self.render_s) * 1e3) if self.render_s else 0.0,
             'detect_ms_median': float(np.median(self.detect_s) * 1e3) if self.detect_s else 0.0,
         }
-        if self.ukf is not None:
+        if core.ukf is not None:
             ori = np.degrees(np.asarray(self.ori_err_rad))
             out['ukf_orientation_rms_deg'] = float(np.sqrt(np.mean(ori**2))) if ori.size else 0.0
             out['ukf_orientation_final_deg'] = float(ori[-1]) if ori.size else 0.0
@@ -302,40 +304,22 @@ class UltrasoundSensing(Sensing):
         return out
 
 
-class EMSensing(Sensing):
-    """Rucker's chain: a 5-DOF EM tracker (position + tangent) into the UKF with known inputs."""
-
-    def __init__(self, cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> None:
-        self.sensor = EMSensor(rate_hz=1.0 / cfg.control_period_s, rng=rng)
-        self.ukf = NeedleUKF(
-            curvature_per_m=cfg.curvature_estimate_per_m,
-            initial_position_m=plant.p,
-            initial_rotation=plant.R,
-        )
-        self._inputs = _Inputs(plant)
-
-    def estimate(self, plant: NeedlePlant, t: float, dt: float, *, first: bool) -> TipEstimate:
-        if not first:
-            self.ukf.predict(dt, *self._inputs.since_last(plant, dt))
-        self.ukf.update_em(self.sensor.measure(plant.R, plant.p, stamp_s=t))
-        u1 = plant.joint_reading().insertion_velocity_mps
-        return TipEstimate(
-            self.ukf.position.copy(), self.ukf.tangent * u1, self.ukf.rotation.copy(), t
-        )
-
-    def stats(self) -> dict[str, Any]:
-        return {'accepted': self.ukf.accepted, 'rejected': self.ukf.rejected}
-
-
-def make_sensing(cfg: LoopConfig, plant: NeedlePlant, rng: np.random.Generator) -> Sensing:
-    """The sensing chain named by cfg.feedback."""
-    if cfg.feedback == 'kf':
-        return PositionKFSensing(cfg, plant, rng)
-    if cfg.feedback == 'ultrasound':
-        return UltrasoundSensing(cfg, plant, rng)
-    if cfg.feedback == 'em':
-        return EMSensing(cfg, plant, rng)
-    return GroundTruthSensing(plant)
+def make_sensing(
+    cfg: LoopConfig,
+    plant: NeedlePlant,
+    rng: np.random.Generator,
+    *,
+    frame_period_s: float | None = None,
+) -> Sensing:
+    """The sensing chain named by cfg.feedback (sensors measure every frame_period_s; default:
+    every control tick)."""
+    kinds = {
+        'kf': PositionKFSensing,
+        'ultrasound': UltrasoundSensing,
+        'em': EMSensing,
+        'ground_truth': GroundTruthSensing,
+    }
+    return kinds[cfg.feedback](cfg, plant, rng, frame_period_s=frame_period_s)
 
 
 def run_insertion(

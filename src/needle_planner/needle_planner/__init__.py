@@ -8,6 +8,7 @@ from __future__ import annotations
 from needle_planner.errors import (
     InfeasiblePathError,
     NeedlePlannerError,
+    PlannerConfigError,
     PlanningError,
     UnreachableTargetError,
 )
@@ -28,6 +29,7 @@ __all__ = [
     'DesiredPath',
     'InfeasiblePathError',
     'NeedlePlannerError',
+    'PlannerConfigError',
     'PlanningError',
     'RuckerHelix',
     'RuckerSpiral',

@@ -17,3 +17,7 @@ class InfeasiblePathError(PlanningError):
 
 class UnreachableTargetError(PlanningError):
     """A target point lies inside the unreachable torus (Rucker eq. 6) or behind the tip."""
+
+
+class PlannerConfigError(NeedlePlannerError, ValueError):
+    """Bad planner node parameters, or a plan they ask for that is infeasible or unreachable."""

@@ -17,3 +17,11 @@ class TissueError(NeedlePlantError, ValueError):
 
 class RobotError(NeedlePlantError, ValueError):
     """Bad robot parameters or commands (limits, gains, NaN set-points)."""
+
+
+class PlantConfigError(NeedlePlantError, ValueError):
+    """Bad plant node / PlantSim parameters (names the parameter, the value and the limit)."""
+
+
+class CommandError(NeedlePlantError, ValueError):
+    """A joint command the plant refuses (non-finite values, beyond the robot limits)."""

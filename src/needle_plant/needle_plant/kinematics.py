@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
 from needle_plant.errors import KinematicsError
 
@@ -33,7 +34,9 @@ __all__ = [
     'body_twist',
     'error_step',
     'fallahi_rates',
+    'quaternion_from_rotation',
     'rotation_from_angles',
+    'rotation_from_quaternion',
     'rucker_rates',
     'step_exact',
     'unicycle_increment',
@@ -207,6 +210,28 @@ def angles_from_rotation(R: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
     beta = np.arctan2(R[..., 0, 2], np.hypot(R[..., 1, 2], R[..., 2, 2]))
     gamma = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
     return alpha, beta, gamma
+
+
+def quaternion_from_rotation(R: ArrayLike) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (geometry_msgs order)."""
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise KinematicsError(f'R must be a finite (3, 3) rotation, got shape {R.shape}')
+    q = Rotation.from_matrix(R).as_quat(canonical=True)
+    return float(q[0]), float(q[1]), float(q[2]), float(q[3])
+
+
+def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> NDArray[np.float64]:
+    """Rotation matrix of a quaternion (x, y, z, w); refuses a zero or non-finite quaternion.
+
+    Every consumer of a pose message converts with this function, and the in-process
+    runner applies the same round trip, so graph and in-process see identical R.
+    """
+    q = np.array([x, y, z, w], dtype=float)
+    n = float(np.linalg.norm(q))
+    if not (np.all(np.isfinite(q)) and n > 1e-6):
+        raise KinematicsError(f'quaternion must be finite and nonzero, got {q.tolist()}')
+    return Rotation.from_quat(q / n).as_matrix()
 
 
 def fallahi_rates(state: ArrayLike, v: float, u: float, k: float) -> NDArray[np.float64]:

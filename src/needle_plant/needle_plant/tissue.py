@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from needle_plant.errors import TissueError
 
 __all__ = [
+    'MOTION_NAMES',
     'PRESETS',
     'MotionProfile',
     'NoMotion',
@@ -33,6 +34,7 @@ __all__ = [
     'Tissue',
     'TissuePreset',
     'get_preset',
+    'motion_profile',
     'rucker_deformation_profiles',
 ]
 
@@ -317,6 +319,25 @@ def rucker_deformation_profiles(
         )
         for trial, mag_mm, err_mm in _RUCKER_TABLE_III
     ]
+
+
+#: Names of the motion profiles a scenario can choose (plant tissue_motion, planner target_motion).
+MOTION_NAMES = ('none', 'table3_case1', 'table3_case2', 'table3_case3', 'table3_case4')
+
+
+def motion_profile(name: str) -> MotionProfile:
+    """The motion profile called ``name`` (one of :data:`MOTION_NAMES`).
+
+    'table3_caseN' is trial N of Rucker Table III as given by
+    :func:`rucker_deformation_profiles` with its default (17 s) insertion duration,
+    the same profiles the rucker-targets study uses.
+    """
+    if name == 'none':
+        return NoMotion()
+    if name in MOTION_NAMES:
+        trial = int(name.removeprefix('table3_case'))
+        return rucker_deformation_profiles()[trial - 1].motion
+    raise TissueError(f'unknown motion profile {name!r}; known: {", ".join(MOTION_NAMES)}')
 
 
 # --------------------------------------------------------------------------- tissue

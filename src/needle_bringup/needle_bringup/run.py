@@ -1,0 +1,800 @@
+"""`needle run [SCENARIO]`: the node graph of a scenario, each node its own process, recorded.
+
+Order of events:
+1. load the scenario, apply --seed / --rate, validate every node's parameters and the
+   cross-node rules; on any error print it and exit 2 before anything starts;
+2. start a Zenoh router if none answers on the configured endpoint (rclpy_zenoh only;
+   ZENOH_CONFIG_OVERRIDE / ROS_DOMAIN_ID are honoured through the environment);
+3. `ros2 bag record -s mcap -a --use-sim-time -o BAG`; once it has created BAG, the report
+   folder (params.yaml, scenario.yaml, logs/) is moved to BAG/report/;
+4. every node of the scenario as `python -m <package>.<node> --ros-args --params-file
+   BAG/report/params.yaml -p use_sim_time:=true`, output to BAG/report/logs/<node>.log; the
+   plant is told autostart: false;
+5. a hidden in-process node `_needle_run` waits until every node is in the graph, the
+   recorder subscribes to every topic they publish and /needle_plant/start is offered, then
+   calls it, and watches ground truth, commands and the controller state for the end rule;
+6. orderly shutdown with SIGINT (plant, controller, tracker, imager, planner, recorder last),
+   exit codes checked; then the bag is analysed (metrics table, plots, run.json).
+
+Exit status: 0 done, 2 bad scenario or arguments, 3 a process died or failed to start or stop
+cleanly, 4 the wall-clock --timeout ended the run, 130 interrupted (Ctrl-C). In every case
+the recorder is stopped with SIGINT, so the bag is complete and readable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from needle_bringup.analysis import REPORT_DIR, SCENARIO_FILE
+from needle_bringup.errors import NeedleBringupError
+from needle_bringup.scenario import (
+    DEFAULT_SCENARIO,
+    NODE_MODULES,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    parse_rate,
+)
+
+__all__ = [
+    'EXIT_DIED',
+    'EXIT_INTERRUPTED',
+    'EXIT_OK',
+    'EXIT_TIMEOUT',
+    'EXIT_USAGE',
+    'RunError',
+    'add_arguments',
+    'default_bag_dir',
+    'run',
+]
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_DIED = 3
+EXIT_TIMEOUT = 4
+EXIT_INTERRUPTED = 130
+
+RUN_NODE_NAME = '_needle_run'
+RECORDER_NODE_NAME = 'rosbag2_recorder'
+START_SERVICE = '/needle_plant/start'
+#: nodes are stopped in this order, the recorder after all of them
+SHUTDOWN_ORDER = (
+    'needle_plant',
+    'needle_controller',
+    'needle_tracker',
+    'needle_imager',
+    'needle_planner',
+)
+# What each node must have declared before the plant may start (spec: node table). A node
+# appears in the graph before its publishers and subscriptions, so its presence is not enough.
+EXPECTED_PUBLISHES: dict[str, tuple[str, ...]] = {
+    'needle_plant': ('/clock', '/needle/joint_states', '/needle/tip_pose/ground_truth', '/tf'),
+    'needle_imager': ('/ultrasound/image', '/ultrasound/probe_pose'),
+    'needle_tracker': ('/needle/tip_estimate', '/needle/tracker/status'),
+    'needle_planner': ('/needle/desired_path', '/needle/obstacles'),
+    'needle_controller': ('/needle/joint_commands', '/needle/controller/state'),
+}
+EXPECTED_SUBSCRIBES: dict[str, tuple[str, ...]] = {
+    'needle_plant': ('/needle/joint_commands',),
+    'needle_imager': ('/needle/tip_pose/ground_truth',),
+    'needle_tracker': ('/needle/joint_states',),
+    'needle_planner': (),
+    'needle_controller': ('/needle/tip_estimate', '/needle/joint_states', '/needle/desired_path'),
+}
+STARTUP_TIMEOUT_S = 120.0  # 2 shared cores: five interpreters importing numpy/scipy/OpenCV
+ROUTER_TIMEOUT_S = 15.0
+BAG_CREATE_TIMEOUT_S = 30.0
+START_CALL_TIMEOUT_S = 10.0
+STOP_TIMEOUT_S = 10.0
+KILL_TIMEOUT_S = 5.0
+LOG_TAIL_LINES = 15
+DEATH_MARGIN_S = 1.0
+RECORDER_NAME = 'recorder'  # process names in logs and reports
+ROUTER_NAME = 'router'
+_POLL_S = 0.05
+
+
+class RunError(NeedleBringupError, RuntimeError):
+    """The run could not be carried out (a process died, startup timed out, ...)."""
+
+    def __init__(self, message: str, exit_code: int = EXIT_DIED) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+class _InterruptedError(Exception):
+    """Ctrl-C arrived: stop everything in order."""
+
+
+# --------------------------------------------------------------------------------- arguments
+
+
+def rate_arg(text: str) -> tuple[str, float | None]:
+    """argparse type of --rate: 'max', 'realtime' or a number N > 0."""
+    try:
+        return parse_rate(text)
+    except ScenarioError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected seconds > 0, got {text!r}') from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f'must be > 0 s, got {text}')
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from needle_bringup.studies.common import seed_int
+
+    parser.add_argument(
+        'scenario',
+        nargs='?',
+        default=DEFAULT_SCENARIO,
+        help=f'scenario name (see `needle scenarios`) or path of a scenario .yaml '
+        f'(default {DEFAULT_SCENARIO})',
+    )
+    parser.add_argument(
+        '--rate',
+        type=rate_arg,
+        default=None,
+        metavar='max|realtime|N',
+        help="pacing: 'max' = lockstep, as fast as the graph allows, deterministic; "
+        "'realtime' = the plant follows the wall clock and never waits; N = realtime at N x "
+        "(default: the scenario's, usually max)",
+    )
+    parser.add_argument(
+        '--seed', type=seed_int, default=None, help="seed of every node (default: the scenario's)"
+    )
+    parser.add_argument(
+        '--bag',
+        type=Path,
+        metavar='DIR',
+        default=None,
+        help='bag folder to create (must not exist; default bags/<scenario>_<YYYYmmdd-HHMMSS>); '
+        'the report (params, logs, plots, run.json) goes into DIR/report/',
+    )
+    parser.add_argument('--json', type=Path, metavar='FILE', help='also write run.json here')
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    parser.add_argument(
+        '--timeout',
+        type=_positive_seconds,
+        default=None,
+        metavar='S',
+        help='wall-clock limit of the insertion in seconds (exit 4 when it ends the run)',
+    )
+
+
+def default_bag_dir(scenario: str, now: float | None = None) -> Path:
+    """bags/<scenario>_<YYYYmmdd-HHMMSS> (local time)."""
+    stamp = time.strftime('%Y%m%d-%H%M%S', time.localtime(now))
+    return Path('bags') / f'{scenario}_{stamp}'
+
+
+# --------------------------------------------------------------------------------- processes
+
+
+@dataclass
+class _Proc:
+    name: str
+    popen: subprocess.Popen
+    log_path: Path
+    log: IO[bytes]
+    exit_code: int | None = None
+    reported: bool = False
+
+    def poll(self) -> int | None:
+        if self.exit_code is None:
+            self.exit_code = self.popen.poll()
+        return self.exit_code
+
+
+def process_usage(pid: int) -> dict[str, float] | None:
+    """CPU seconds (user + system) and resident memory [MiB] (now and peak) of a live
+    process, from /proc (Linux); None where /proc is not readable."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+        status = Path(f'/proc/{pid}/status').read_text().splitlines()
+    except (OSError, IndexError):
+        return None
+    ticks = os.sysconf('SC_CLK_TCK')
+    fields = {line.split(':')[0]: line.split(':')[1].split()[0] for line in status if ':' in line}
+    # /proc/PID/stat after the ')': state is field 3, so utime (14) and stime (15) are at 11, 12
+    return {
+        'cpu_s': (int(stat[11]) + int(stat[12])) / ticks,
+        'rss_mib': int(fields.get('VmRSS', 0)) / 1024.0,
+        'peak_rss_mib': int(fields.get('VmHWM', 0)) / 1024.0,
+    }
+
+
+def _tail(path: Path, n: int = LOG_TAIL_LINES) -> str:
+    try:
+        lines = path.read_text('utf8', errors='replace').splitlines()
+    except OSError:
+        return '(no log)'
+    return '\n'.join(lines[-n:]) if lines else '(empty log)'
+
+
+def _ros2_command() -> list[str]:
+    """The repo's ros2 CLI: the script next to this interpreter, else PATH, else the module."""
+    beside = Path(sys.executable).with_name('ros2')
+    if beside.is_file():
+        return [str(beside)]
+    found = shutil.which('ros2')
+    if found:
+        return [found]
+    return [sys.executable, '-m', 'rclpy_zenoh.ros2cli.main']
+
+
+def _child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+@dataclass
+class _RunState:
+    """What the watcher node has seen (written by callbacks, read by the main loop)."""
+
+    first_tick_wall: float | None = None
+    truth: dict[int, float] = field(default_factory=dict)  # stamp ns -> tip depth z [m]
+    last_truth_ns: int = -1
+    last_depth_m: float = 0.0
+    commands: set[int] = field(default_factory=set)
+    done_ns: int | None = None
+    depth_end_ns: int | None = None  # first tick at the end depth whose command was seen
+    time_end_ns: int | None = None  # first tick at the time limit whose command was seen
+
+
+class Orchestrator:
+    """Starts, watches and stops the processes of one run."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        bag: Path,
+        console: Console,
+        *,
+        timeout_s: float | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.validated = scenario.validate()
+        self.bag = bag
+        self.report = bag / REPORT_DIR
+        self.staging = bag.parent / f'.{bag.name}.report'
+        self.console = console
+        self.timeout_s = timeout_s
+        self.procs: dict[str, _Proc] = {}
+        self.router: _Proc | None = None
+        self.recorder: _Proc | None = None
+        self.state = _RunState()
+        self.lock = threading.Lock()
+        self.first_start_wall: float | None = None
+        self.end_wall: float | None = None
+        self.end_reason = ''
+        self.problems: list[str] = []
+        self.exit_codes: dict[str, int | None] = {}
+        self._death_wall: float | None = None
+        self.resources: dict[str, dict[str, float]] = {}  # per process: cpu_s, rss_mib, ...
+        self.interrupted = False
+        self._node: Any = None
+        self._context: Any = None
+        self._executor: Any = None
+
+    # ---- starting
+
+    def _log_dir(self) -> Path:
+        return (self.report if self.report.is_dir() else self.staging) / 'logs'
+
+    def _spawn(self, name: str, argv: list[str]) -> _Proc:
+        log_path = self._log_dir() / f'{name}.log'
+        log = log_path.open('wb')
+        if self.first_start_wall is None:
+            self.first_start_wall = time.monotonic()
+        # Own session: a Ctrl-C in the terminal reaches only this process, which then stops
+        # the others in order.
+        popen = subprocess.Popen(
+            argv,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=_child_env(),
+            start_new_session=True,
+        )
+        return _Proc(name, popen, log_path, log)
+
+    def _ensure_router(self) -> None:
+        try:
+            from rclpy_zenoh.session import config_endpoints, router_answers, session_config
+        except ImportError:
+            return  # real ROS 2: the user runs rmw_zenohd (or uses another middleware)
+        if router_answers(1.0):
+            return
+        endpoints = config_endpoints(session_config(), 'connect/endpoints')
+        argv = [sys.executable, '-m', 'rclpy_zenoh.router']
+        for endpoint in endpoints:
+            argv += ['--listen', endpoint]
+        self.console.print(f'starting a Zenoh router on {", ".join(endpoints)}')
+        self.router = self._spawn(ROUTER_NAME, argv)
+        deadline = time.monotonic() + ROUTER_TIMEOUT_S
+        while time.monotonic() < deadline:
+            if self.router.poll() is not None:
+                raise RunError(
+                    f'the Zenoh router exited with code {self.router.exit_code}:\n'
+                    f'{_tail(self.router.log_path)}'
+                )
+            if router_answers(0.5):
+                return
+        raise RunError(f'the Zenoh router did not answer within {ROUTER_TIMEOUT_S} s')
+
+    def _start_recorder(self) -> None:
+        argv = [
+            *_ros2_command(),
+            'bag',
+            'record',
+            '-s',
+            'mcap',
+            '-a',
+            '--use-sim-time',
+            '-o',
+            str(self.bag),
+        ]
+        self.recorder = self._spawn(RECORDER_NAME, argv)
+        deadline = time.monotonic() + BAG_CREATE_TIMEOUT_S
+        while not self.bag.is_dir():
+            if self.recorder.poll() is not None:
+                raise RunError(
+                    f'the recorder exited with code {self.recorder.exit_code}:\n'
+                    f'{_tail(self.recorder.log_path)}'
+                )
+            if time.monotonic() > deadline:
+                raise RunError(
+                    f'the recorder did not create {self.bag} within {BAG_CREATE_TIMEOUT_S} s'
+                )
+            time.sleep(_POLL_S)
+        # Open log files keep working across the rename (same file system).
+        self.staging.rename(self.report)
+
+    def _start_nodes(self) -> None:
+        params = self.report / 'params.yaml'
+        for name in self.scenario.nodes:
+            argv = [
+                sys.executable,
+                '-m',
+                NODE_MODULES[name],
+                '--ros-args',
+                '--params-file',
+                str(params),
+                '-p',
+                'use_sim_time:=true',
+            ]
+            self.procs[name] = self._spawn(name, argv)
+
+    def _open_watcher(self) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+
+        self._context = Context()
+        rclpy.init(args=[], context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+        node = Node(RUN_NODE_NAME, context=self._context, start_parameter_services=False)
+        self._node = node
+        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+        node.create_subscription(PoseStamped, '/needle/tip_pose/ground_truth', self._on_truth, qos)
+        node.create_subscription(JointState, '/needle/joint_commands', self._on_command, qos)
+        node.create_subscription(DiagnosticArray, '/needle/controller/state', self._on_state, qos)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(node)
+
+    @staticmethod
+    def _stamp(header: Any) -> int:
+        return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+    def _on_truth(self, msg: Any) -> None:
+        stamp = self._stamp(msg.header)
+        with self.lock:
+            s = self.state
+            if s.first_tick_wall is None:
+                s.first_tick_wall = time.monotonic()
+            s.truth.setdefault(stamp, float(msg.pose.position.z))
+            if stamp > s.last_truth_ns:
+                s.last_truth_ns, s.last_depth_m = stamp, float(msg.pose.position.z)
+            self._judge(stamp)
+
+    def _on_command(self, msg: Any) -> None:
+        stamp = self._stamp(msg.header)
+        with self.lock:
+            self.state.commands.add(stamp)
+            self._judge(stamp)
+
+    def _judge(self, stamp: int) -> None:
+        """Record which end rule tick `stamp` meets once its truth and command are both seen
+        (called with the lock held; incremental, so the watch loop stays cheap)."""
+        s, end = self.state, self.scenario.end
+        if stamp not in s.commands or stamp not in s.truth:
+            return
+        if end.depth_m > 0.0 and s.truth[stamp] >= end.depth_m and s.depth_end_ns is None:
+            s.depth_end_ns = stamp
+        if stamp >= round(end.time_limit_s * 1e9) and s.time_end_ns is None:
+            s.time_end_ns = stamp
+
+    def _on_state(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.name != 'needle_controller':
+                continue
+            for kv in status.values:
+                if kv.key == 'done':
+                    with contextlib.suppress(ValueError):
+                        if float(kv.value) >= 0.5:
+                            with self.lock:
+                                stamp = self._stamp(msg.header)
+                                if self.state.done_ns is None or stamp < self.state.done_ns:
+                                    self.state.done_ns = stamp
+
+    def _spin(self, timeout_s: float = _POLL_S) -> None:
+        self._executor.spin_once(timeout_sec=timeout_s)
+
+    def _check_processes(self, *, grace_s: float = 0.0) -> None:
+        """Raise RunError when a process has exited. With grace_s, the run goes on for that
+        long (wall) after the first death, so the reaction of the others (the controller's
+        watchdog stopping the insertion) is recorded in the bag."""
+        for proc in [*self.procs.values(), self.recorder, self.router]:
+            if proc is not None and proc.poll() is not None:
+                now = time.monotonic()
+                if self._death_wall is None:
+                    self._death_wall = now
+                    self.console.print(
+                        f'{proc.name} exited with code {proc.exit_code}; stopping the run'
+                        + (f' in {grace_s:.1f} s' if grace_s > 0 else ''),
+                        style='red',
+                    )
+                if proc.name in (RECORDER_NAME, ROUTER_NAME) or now - self._death_wall >= grace_s:
+                    proc.reported = True
+                    raise RunError(
+                        f'{proc.name} exited early with code {proc.exit_code}; last lines of '
+                        f'{proc.log_path}:\n{_tail(proc.log_path)}'
+                    )
+
+    def _death_grace_s(self) -> float:
+        """How long a run goes on after a node died: in realtime pacing, the controller's
+        watchdog timeout (scaled to wall time) plus a margin; in lockstep nothing moves."""
+        if self.scenario.pacing != 'realtime':
+            return 0.0
+        timeout = float(self.validated.get('needle_controller', {}).get('watchdog_timeout_s', 0.5))
+        return timeout / float(self.scenario.realtime_factor or 1.0) + DEATH_MARGIN_S
+
+    def _check_interrupt(self) -> None:
+        if self.interrupted:
+            raise _InterruptedError
+
+    def _graph_ready(self) -> str | None:
+        """None when everything is matched; otherwise what is still missing."""
+        node = self._node
+        present = {n for n, _ns in node.get_node_names_and_namespaces()}
+        missing = [n for n in self.scenario.nodes if n not in present]
+        if RECORDER_NODE_NAME not in present:
+            missing.append(RECORDER_NODE_NAME)
+        if missing:
+            return f'nodes not in the graph yet: {", ".join(missing)}'
+        for name in self.scenario.nodes:
+            pubs = {t for t, _ in node.get_publisher_names_and_types_by_node(name, '/')}
+            subs = {t for t, _ in node.get_subscriber_names_and_types_by_node(name, '/')}
+            for topic in EXPECTED_PUBLISHES.get(name, ()):
+                if topic not in pubs:
+                    return f'{name} does not publish {topic} yet'
+            for topic in self._expected_subscriptions(name):
+                if topic not in subs:
+                    return f'{name} does not subscribe to {topic} yet'
+        for name in self.scenario.nodes:
+            for topic, _types in node.get_publisher_names_and_types_by_node(name, '/'):
+                if any(part.startswith('_') for part in topic.split('/') if part):
+                    continue  # hidden topics are not recorded with -a
+                subs = node.get_subscriptions_info_by_topic(topic)
+                if not any(s.node_name == RECORDER_NODE_NAME for s in subs):
+                    return f'the recorder does not subscribe to {topic} ({name}) yet'
+        if node.count_services(START_SERVICE) < 1:
+            return f'{START_SERVICE} is not offered yet'
+        return None
+
+    def _expected_subscriptions(self, name: str) -> tuple[str, ...]:
+        topics = EXPECTED_SUBSCRIBES.get(name, ())
+        if name == 'needle_tracker':
+            feedback = self.validated.get('needle_tracker', {}).get('feedback')
+            if feedback == 'ultrasound':
+                topics += ('/ultrasound/image', '/ultrasound/probe_pose')
+            elif feedback is not None:
+                topics += ('/needle/tip_pose/ground_truth',)
+        return topics
+
+    def _wait_ready(self) -> None:
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        missing = 'nothing checked yet'
+        while time.monotonic() < deadline:
+            self._check_interrupt()
+            self._check_processes()
+            missing = self._graph_ready()
+            if missing is None:
+                return
+            self._spin(0.1)
+        raise RunError(f'startup did not complete within {STARTUP_TIMEOUT_S} s: {missing}')
+
+    def _call_start(self) -> None:
+        from std_srvs.srv import Trigger
+
+        client = self._node.create_client(Trigger, START_SERVICE)
+        if not client.wait_for_service(timeout_sec=START_CALL_TIMEOUT_S):
+            raise RunError(f'{START_SERVICE} did not become available')
+        future = client.call_async(Trigger.Request())
+        deadline = time.monotonic() + START_CALL_TIMEOUT_S
+        while not future.done():
+            self._check_interrupt()
+            self._check_processes()
+            if time.monotonic() > deadline:
+                raise RunError(f'{START_SERVICE} did not answer within {START_CALL_TIMEOUT_S} s')
+            self._spin()
+        response = future.result()
+        if response is None or not response.success:
+            message = getattr(response, 'message', '')
+            raise RunError(f'{START_SERVICE} refused to start: {message!r}')
+
+    # ---- the run
+
+    def _end_reached(self) -> str | None:
+        end = self.scenario.end
+        with self.lock:
+            s = self.state
+            if end.controller_done and s.done_ns is not None:
+                return 'controller done'
+            if s.depth_end_ns is not None:
+                return 'depth reached'
+            if s.time_end_ns is not None:
+                return 'time limit'
+        return None
+
+    def _watch(self) -> str:
+        end = self.scenario.end
+        by_depth = end.depth_m > 0.0
+        total = end.depth_m * 1e3 if by_depth else end.time_limit_s
+        unit = 'mm' if by_depth else 's'
+        bar = Progress(
+            TextColumn(f'[bold]{self.scenario.name}'),
+            BarColumn(),
+            TextColumn('{task.completed:.1f}/{task.total:.1f} ' + unit),
+            TextColumn('sim {task.fields[sim]:.2f} s'),
+            TimeElapsedColumn(),
+            console=self.console,
+            transient=False,
+        )
+        wall_deadline = None
+        with bar:
+            task = bar.add_task('run', total=total, sim=0.0)
+            while True:
+                self._check_interrupt()
+                self._spin()
+                self._check_processes(grace_s=self._death_grace_s())
+                with self.lock:
+                    sim = max(self.state.last_truth_ns, 0) * 1e-9
+                    depth_mm = self.state.last_depth_m * 1e3
+                    started = self.state.first_tick_wall
+                if started is not None and wall_deadline is None and self.timeout_s:
+                    wall_deadline = started + self.timeout_s
+                bar.update(task, completed=min(depth_mm if by_depth else sim, total), sim=sim)
+                reason = self._end_reached()
+                if reason is not None:
+                    self.end_wall = time.monotonic()
+                    return reason
+                if wall_deadline is not None and time.monotonic() > wall_deadline:
+                    self.end_wall = time.monotonic()
+                    return 'wall timeout'
+
+    def execute(self) -> str:
+        """Run to the end rule; returns the end reason. Always leaves everything stopped."""
+        self.staging.mkdir(parents=True)
+        (self.staging / 'logs').mkdir()
+        self.scenario.write_params_file(self.staging / 'params.yaml')
+        self.scenario.write_scenario_file(self.staging / SCENARIO_FILE)
+        previous = signal.signal(signal.SIGINT, self._on_sigint)
+        try:
+            self._ensure_router()
+            self._start_recorder()
+            self._open_watcher()
+            self._start_nodes()
+            self._wait_ready()
+            self._call_start()
+            self.end_reason = self._watch()
+        except _InterruptedError:
+            self.end_reason = 'interrupted'
+        except RunError as err:
+            self.end_reason = 'failed'
+            self.problems.append(str(err))
+        finally:
+            if self.end_wall is None:
+                self.end_wall = time.monotonic()
+            self.shutdown()
+            signal.signal(signal.SIGINT, previous)
+        return self.end_reason
+
+    def _on_sigint(self, signum: int, frame: Any) -> None:
+        self.interrupted = True
+
+    # ---- stopping
+
+    def _stop(self, proc: _Proc) -> None:
+        if proc.poll() is None:
+            usage = process_usage(proc.popen.pid)
+            if usage is not None:
+                self.resources[proc.name] = usage
+            with contextlib.suppress(ProcessLookupError):
+                proc.popen.send_signal(signal.SIGINT)
+            try:
+                proc.popen.wait(timeout=STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                self.problems.append(
+                    f'{proc.name} did not stop within {STOP_TIMEOUT_S} s of SIGINT; sent SIGTERM'
+                )
+                proc.popen.terminate()
+                try:
+                    proc.popen.wait(timeout=KILL_TIMEOUT_S)
+                except subprocess.TimeoutExpired:
+                    self.problems.append(f'{proc.name} ignored SIGTERM; killed')
+                    proc.popen.kill()
+                    proc.popen.wait(timeout=KILL_TIMEOUT_S)
+            proc.exit_code = proc.popen.returncode
+        proc.log.close()
+        self.exit_codes[proc.name] = proc.exit_code
+        if proc.exit_code != 0 and not proc.reported:  # an early exit is reported already
+            self.problems.append(
+                f'{proc.name} exited with code {proc.exit_code}; last lines of '
+                f'{proc.log_path}:\n{_tail(proc.log_path)}'
+            )
+
+    def shutdown(self) -> None:
+        order = [n for n in SHUTDOWN_ORDER if n in self.procs]
+        order += [n for n in self.procs if n not in order]
+        for name in order:
+            self._stop(self.procs[name])
+        if self._node is not None:
+            self._executor.shutdown()
+            self._node.destroy_node()
+            self._context.try_shutdown()
+            self._node = None
+        if self.recorder is not None:
+            self._stop(self.recorder)
+        if self.router is not None:
+            self._stop(self.router)
+        if self.staging.is_dir() and not self.report.exists():
+            # The recorder never created the bag: keep the logs where people look for them.
+            self.report.parent.mkdir(parents=True, exist_ok=True)
+            with contextlib.suppress(OSError):
+                self.staging.rename(self.report)
+
+    # ---- timing
+
+    def startup_s(self) -> float | None:
+        start, first = self.first_start_wall, self.state.first_tick_wall
+        return None if start is None or first is None else first - start
+
+    def wall_time_s(self) -> float | None:
+        first = self.state.first_tick_wall
+        return None if first is None or self.end_wall is None else self.end_wall - first
+
+
+# --------------------------------------------------------------------------------- verb
+
+
+def prepare(args: argparse.Namespace) -> tuple[Scenario, Path]:
+    """Scenario with overrides, validated, and the bag folder; raises ScenarioError."""
+    scenario = load_scenario(args.scenario)
+    pacing, factor = args.rate if args.rate is not None else (None, None)
+    scenario = scenario.with_overrides(seed=args.seed, pacing=pacing, realtime_factor=factor)
+    scenario.validate()
+    bag = args.bag if args.bag is not None else default_bag_dir(scenario.name)
+    if bag.exists():
+        raise ScenarioError(f"bag folder '{bag}' already exists; choose another with --bag DIR")
+    staging = bag.parent / f'.{bag.name}.report'
+    if staging.exists():
+        raise ScenarioError(f"staging folder '{staging}' exists (an earlier run?); remove it")
+    return scenario, bag
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    """`needle run`; returns the exit status."""
+    try:
+        scenario, bag = prepare(args)
+    except ScenarioError as err:
+        console.print(f'error: {err}', style='red')
+        return EXIT_USAGE
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    console.print(f'scenario {scenario.name}: {scenario.description}')
+    console.print(
+        f'seed {scenario.seed}, pacing {scenario.pacing}'
+        + (f' x{scenario.realtime_factor:g}' if scenario.pacing == 'realtime' else '')
+        + f', nodes: {", ".join(scenario.nodes)}'
+    )
+    orch = Orchestrator(scenario, bag, console, timeout_s=args.timeout)
+    reason = orch.execute()
+    out: dict[str, Any] = {
+        'bag': str(bag),
+        'scenario': scenario.name,
+        'seed': scenario.seed,
+        'pacing': scenario.pacing,
+        'end_reason': reason,
+        'startup_s': orch.startup_s(),
+        'wall_time_s': orch.wall_time_s(),
+        'exit_codes': orch.exit_codes,
+        'processes': orch.resources,
+        'problems': orch.problems,
+        'paper': scenario.paper,
+    }
+    for problem in orch.problems:
+        console.print(f'error: {problem}', style='red')
+    if reason == 'interrupted':
+        code = EXIT_INTERRUPTED
+        console.print('interrupted: every process stopped in order', style='yellow')
+    elif reason == 'failed' or orch.problems:
+        code = EXIT_DIED
+    else:
+        code = EXIT_TIMEOUT if reason == 'wall timeout' else EXIT_OK
+        code = _analyze(args, console, bag, out) or code
+    _write_run_json(args, console, bag, out)
+    console.print(f'bag: {bag}')
+    console.print(f'report: {bag / REPORT_DIR}')
+    return code
+
+
+def _analyze(args: argparse.Namespace, console: Console, bag: Path, out: dict[str, Any]) -> int:
+    from needle_bringup.analysis import AnalysisError, analyze_bag, metrics_table
+
+    try:
+        result = analyze_bag(bag)
+    except (AnalysisError, ImportError) as err:
+        console.print(f'error: cannot analyse {bag}: {err}', style='red')
+        out['problems'].append(f'analysis: {err}')
+        return EXIT_DIED
+    console.print(metrics_table(result, out.get('paper')))
+    out['sim_time_s'] = result.sim_time_s
+    out['metrics'] = result.metrics.as_dict()
+    out['estimate_rms_mm'] = result.estimate_rms_mm
+    out['messages'] = dict(result.messages)
+    out['analysis_end_reason'] = result.end_reason
+    if not args.no_plots:
+        from needle_bringup import plots
+
+        out['plots'] = [str(p) for p in plots.write_plots(result, bag / REPORT_DIR)]
+        console.print('plots: ' + ', '.join(out['plots']))
+    return EXIT_OK
+
+
+def _write_run_json(args: argparse.Namespace, console: Console, bag: Path, out: dict) -> None:
+    from needle_bringup.studies.common import write_json
+
+    report = bag / REPORT_DIR
+    if report.is_dir():
+        write_json(report / 'run.json', out)
+    if args.json:
+        write_json(args.json, out)
+        console.print(f'json: {args.json}')

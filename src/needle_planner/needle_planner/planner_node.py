@@ -1,0 +1,157 @@
+"""needle_planner node: publishes the desired path, the target and the obstacles.
+
+Thin: parameters -> :func:`needle_planner.plan.build_plan`, the plan -> messages.
+All three topics are reliable, transient-local, depth 1, published once at
+start, so a late subscriber (the controller, the recorder) still gets them. A
+moving target (target_motion other than 'none') is re-published every
+target_update_period_s of sim time (the node clock follows /clock).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Path
+from needle_planner.errors import PlannerConfigError
+from needle_planner.params import PARAMETERS
+from needle_planner.plan import Plan, build_plan
+from needle_plant.ticks import ns_to_stamp
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import Marker, MarkerArray
+
+TISSUE_FRAME = 'tissue'
+EXIT_CONFIG_ERROR = 2
+
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def path_msg(plan: Plan) -> Path:
+    """nav_msgs/Path of the plan's samples; pose stamps = sample times for time paths."""
+    msg = Path()
+    msg.header.frame_id = TISSUE_FRAME
+    poses = []
+    stamps_ns = None
+    if plan.stamps_s is not None:
+        stamps_ns = [round(float(s) * 1e9) for s in plan.stamps_s]
+    for i, point in enumerate(plan.samples):
+        pose = PoseStamped()
+        pose.header.frame_id = TISSUE_FRAME
+        if stamps_ns is not None:
+            pose.header.stamp.sec, pose.header.stamp.nanosec = ns_to_stamp(stamps_ns[i])
+        pos = pose.pose.position
+        pos.x, pos.y, pos.z = (float(v) for v in point)
+        poses.append(pose)
+    msg.poses = poses
+    return msg
+
+
+def obstacles_msg(plan: Plan) -> MarkerArray:
+    """One SPHERE marker per obstacle (scale = diameter) in the tissue frame."""
+    markers = []
+    for i, obstacle in enumerate(plan.obstacles):
+        m = Marker()
+        m.header.frame_id = TISSUE_FRAME
+        m.ns = 'obstacles'
+        m.id = i
+        m.type = Marker.SPHERE
+        m.action = Marker.ADD
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = (
+            float(v) for v in obstacle.center_m
+        )
+        m.scale.x = m.scale.y = m.scale.z = 2.0 * obstacle.radius_m
+        m.color.r, m.color.g, m.color.b, m.color.a = 0.9, 0.2, 0.2, 0.8
+        markers.append(m)
+    return MarkerArray(markers=markers)
+
+
+class PlannerNode(Node):
+    """Publishes the plan (path, target, obstacles) on latched topics."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('needle_planner', **kwargs)
+        for name, (default, description) in PARAMETERS.items():
+            # List parameters may be empty by default: dynamic typing lets a scenario give
+            # [x, y, z] (an empty list alone would be typed as a byte array).
+            self.declare_parameter(
+                name,
+                default,
+                ParameterDescriptor(
+                    description=description, dynamic_typing=isinstance(default, list)
+                ),
+            )
+        try:
+            self.plan = build_plan({name: self.get_parameter(name).value for name in PARAMETERS})
+        except PlannerConfigError:
+            self.destroy_node()
+            raise
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._path_pub = self.create_publisher(Path, '/needle/desired_path', LATCHED_QOS)
+        self._target_pub = self.create_publisher(PointStamped, '/needle/target', LATCHED_QOS)
+        self._obstacles_pub = self.create_publisher(MarkerArray, '/needle/obstacles', LATCHED_QOS)
+        if self.plan.path is not None:
+            self._path_pub.publish(path_msg(self.plan))
+        self._obstacles_pub.publish(obstacles_msg(self.plan))
+        self._publish_target(0)
+        self.get_logger().info(
+            f'plan published: path {self.get_parameter("path").value} '
+            f'({len(self.plan.samples)} samples), target '
+            f'{None if self.plan.target_m is None else self.plan.target_m.tolist()}, '
+            f'{len(self.plan.obstacles)} obstacle(s)'
+        )
+        if self.plan.moving_target:
+            period_s = self.get_parameter('target_update_period_s').value
+            self.create_timer(period_s, self._on_target_timer)
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        names = sorted(p.name for p in parameters if p.name in PARAMETERS)
+        if names:
+            return SetParametersResult(
+                successful=False, reason=f'{", ".join(names)}: read-only while running'
+            )
+        return SetParametersResult(successful=True)
+
+    def _publish_target(self, t_ns: int) -> None:
+        target = self.plan.target_at(t_ns * 1e-9)
+        if target is None:
+            return
+        msg = PointStamped()
+        msg.header.frame_id = TISSUE_FRAME
+        msg.header.stamp.sec, msg.header.stamp.nanosec = ns_to_stamp(t_ns)
+        msg.point.x, msg.point.y, msg.point.z = (float(v) for v in target)
+        self._target_pub.publish(msg)
+
+    def _on_target_timer(self) -> None:
+        self._publish_target(self.get_clock().now().nanoseconds)
+
+
+def main(args=None) -> None:
+    """Console-script entry point (exit code 2 on bad parameters or an infeasible plan)."""
+    rclpy.init(args=args)
+    try:
+        node = PlannerNode()
+    except PlannerConfigError as err:
+        get_logger('needle_planner').error(f'bad parameters: {err}')
+        rclpy.try_shutdown()
+        sys.exit(EXIT_CONFIG_ERROR)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

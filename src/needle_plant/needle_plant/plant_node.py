@@ -1,0 +1,335 @@
+"""needle_plant node: the robot + tissue plant, owner of simulated time (/clock).
+
+Thin: parameters -> :class:`needle_plant.sim.PlantSim`, messages <-> arrays.
+Per tick k it publishes /clock (t_k), /needle/joint_states, the ground-truth
+tip pose and /tf (tissue -> needle_tip), all stamped t_k. With pacing 'max'
+(lockstep) it steps when the /needle/joint_commands message stamped t_k
+arrives, inside that subscription callback; with 'realtime' a steady-clock
+timer of period control_period_s / realtime_factor steps with the latest
+command. Its own timers run on the steady clock: with use_sim_time the node
+clock follows the /clock this node publishes.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, TransformStamped
+from needle_plant.errors import CommandError, PlantConfigError
+from needle_plant.kinematics import quaternion_from_rotation
+from needle_plant.params import PARAMETERS, RUNTIME_TUNABLE, validate
+from needle_plant.sim import WATCHDOG_COMMAND, PlantSim
+from needle_plant.ticks import NS_PER_S, ns_to_stamp, stamp_to_ns
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
+
+JOINT_NAMES = ('insertion', 'rotation')
+TISSUE_FRAME = 'tissue'
+TIP_FRAME = 'needle_tip'
+COMMAND_TOPIC = '/needle/joint_commands'
+# How often the supervisor checks autostart and the lockstep resend [wall s].
+SUPERVISOR_PERIOD_S = 0.02
+EXIT_CONFIG_ERROR = 2
+
+SENSOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=50,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+def _stamp(msg_header, t_ns: int) -> None:
+    msg_header.stamp.sec, msg_header.stamp.nanosec = ns_to_stamp(t_ns)
+
+
+def command_from_msg(msg: JointState) -> tuple[float, float, float, float]:
+    """A JointState command -> (ins_pos, ins_vel, rot_pos, rot_vel); NaN = unused.
+
+    Raises:
+        CommandError: wrong joint names or array lengths (values are checked by PlantSim).
+    """
+    names = list(msg.name)
+    if sorted(names) != sorted(JOINT_NAMES) or len(names) != len(JOINT_NAMES):
+        raise CommandError(f'joint names must be {list(JOINT_NAMES)}, got {names}')
+    fields = {}
+    for label in ('position', 'velocity'):
+        values = list(getattr(msg, label))
+        if len(values) not in (0, len(names)):
+            raise CommandError(
+                f'{label} must have 0 or {len(names)} entries (one per name), got {len(values)}'
+            )
+        fields[label] = dict(zip(names, values, strict=True)) if values else {}
+    pos, vel = fields['position'], fields['velocity']
+    nan = math.nan
+    return (
+        pos.get('insertion', nan),
+        vel.get('insertion', nan),
+        pos.get('rotation', nan),
+        vel.get('rotation', nan),
+    )
+
+
+class PlantNode(Node):
+    """The simulated robot and tissue; publishes sim time and the plant state per tick."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('needle_plant', **kwargs)
+        for name, (default, description) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        try:
+            self.sim = PlantSim(self._parameter_values())
+        except PlantConfigError:
+            self.destroy_node()
+            raise
+        self._started = False
+        self._finished = False
+        self._bad_commands = 0
+        self._last_publish_ns: int | None = None  # steady clock
+        self._command_stamp_ns: int | None = None  # realtime: stamp of the latest command
+        self._watchdog_active = False
+        self._pacer = None
+
+        self._clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+        self._joint_pub = self.create_publisher(JointState, '/needle/joint_states', SENSOR_QOS)
+        self._truth_pub = self.create_publisher(
+            PoseStamped, '/needle/tip_pose/ground_truth', SENSOR_QOS
+        )
+        self._tf_pub = self.create_publisher(TFMessage, '/tf', SENSOR_QOS)
+        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, SENSOR_QOS)
+        self.create_service(Trigger, '~/start', self._on_start)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._supervisor = self.create_timer(
+            SUPERVISOR_PERIOD_S, self._supervise, clock=self._steady
+        )
+        p = self.sim.params
+        self.get_logger().info(
+            f'plant ready: tissue {p["tissue"]} (k = {self.sim.tissue.curvature_per_m:.4g} 1/m), '
+            f'pacing {p["pacing"]}, dt {self.sim.dt_ns} ns, '
+            f'{"autostart" if p["autostart"] else "waiting for ~/start"}'
+        )
+
+    # ------------------------------------------------------------------ parameters
+
+    def _parameter_values(self) -> dict:
+        return {name: self.get_parameter(name).value for name in PARAMETERS}
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in PARAMETERS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        if self._started:
+            refused = sorted(n for n in changes if n not in RUNTIME_TUNABLE)
+            if refused:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{", ".join(refused)}: read-only while running '
+                    f'(tunable: {", ".join(RUNTIME_TUNABLE)})',
+                )
+        try:
+            new = validate({**self._parameter_values(), **changes})
+        except PlantConfigError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        if self._started and 'realtime_factor' in changes:
+            self.sim.params['realtime_factor'] = new['realtime_factor']
+            if self._pacer is not None:
+                self._start_pacer(new['realtime_factor'])
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ start
+
+    def _on_start(self, request, response):
+        if self._started:
+            response.success = False
+            response.message = 'already started'
+            return response
+        try:
+            self._start()
+        except PlantConfigError as err:
+            response.success = False
+            response.message = str(err)
+            return response
+        response.success = True
+        response.message = f'started at t = {self.sim.t_ns} ns'
+        return response
+
+    def _start(self) -> None:
+        values = validate(self._parameter_values())
+        if values != self.sim.params:  # parameters changed before the start
+            self.sim = PlantSim(values)
+        self._started = True
+        self.get_logger().info(f'insertion started ({self.sim.params["pacing"]} pacing)')
+        self._publish_tick()
+        if self.sim.params['pacing'] == 'realtime':
+            self._start_pacer(self.sim.params['realtime_factor'])
+
+    def _start_pacer(self, factor: float) -> None:
+        if self._pacer is not None:
+            self.destroy_timer(self._pacer)
+        period_s = self.sim.dt_ns / NS_PER_S / factor
+        self._pacer = self.create_timer(period_s, self._realtime_tick, clock=self._steady)
+
+    def _supervise(self) -> None:
+        if not self._started:
+            autostart = self.get_parameter('autostart').value  # may change before the start
+            if autostart and self.count_publishers(COMMAND_TOPIC) >= 1:
+                self._start()
+            return
+        if self._finished or self.sim.params['pacing'] != 'max':
+            return
+        waited_s = (self._steady.now().nanoseconds - self._last_publish_ns) / NS_PER_S
+        if waited_s >= self.sim.params['lockstep_resend_s']:
+            self.get_logger().warning(
+                f'no joint command for t = {self.sim.t_ns} ns within {waited_s:.2f} s '
+                f'(lockstep_resend_s {self.sim.params["lockstep_resend_s"]} s); re-publishing'
+            )
+            self._publish_tick()
+
+    # ------------------------------------------------------------------ ticks
+
+    def _publish_tick(self) -> None:
+        s = self.sim.state()
+        sec, nanosec = ns_to_stamp(s.t_ns)
+        clock = ClockMsg()
+        clock.clock.sec, clock.clock.nanosec = sec, nanosec
+        self._clock_pub.publish(clock)
+
+        joints = JointState()
+        _stamp(joints.header, s.t_ns)
+        joints.name = list(JOINT_NAMES)
+        joints.position = [s.joints[0], s.joints[1]]
+        joints.velocity = [s.joints[2], s.joints[3]]
+        self._joint_pub.publish(joints)
+
+        qx, qy, qz, qw = quaternion_from_rotation(s.R)
+        x, y, z = (float(v) for v in s.p)
+        pose = PoseStamped()
+        _stamp(pose.header, s.t_ns)
+        pose.header.frame_id = TISSUE_FRAME
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = qx, qy, qz, qw
+        self._truth_pub.publish(pose)
+
+        tf = TransformStamped()
+        _stamp(tf.header, s.t_ns)
+        tf.header.frame_id = TISSUE_FRAME
+        tf.child_frame_id = TIP_FRAME
+        tr = tf.transform.translation
+        tr.x, tr.y, tr.z = x, y, z
+        r = tf.transform.rotation
+        r.x, r.y, r.z, r.w = qx, qy, qz, qw
+        self._tf_pub.publish(TFMessage(transforms=[tf]))
+        self._last_publish_ns = self._steady.now().nanoseconds
+
+    def _check_finished(self) -> bool:
+        reason = self.sim.finished_reason()
+        if reason is None:
+            return False
+        self._finished = True
+        if self._pacer is not None:
+            self.destroy_timer(self._pacer)
+            self._pacer = None
+        self.get_logger().info(
+            f'insertion finished: {reason} (t = {self.sim.t_ns} ns, tick {self.sim.k}, '
+            f'depth {self.sim.plant.p[2]:.6f} m, {self._bad_commands} rejected commands)'
+        )
+        return True
+
+    def _reject(self, t_ns: int, err: Exception) -> None:
+        self._bad_commands += 1
+        n = self._bad_commands
+        if n <= 3 or n % 100 == 0:  # throttled by count: the sim may run far faster than wall
+            self.get_logger().warning(
+                f'rejected joint command {n} (stamp {t_ns} ns): {err}; keeping the previous command'
+            )
+
+    def _on_command(self, msg: JointState) -> None:
+        if not self._started or self._finished:
+            return
+        t_ns = stamp_to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if self.sim.params['pacing'] == 'max':
+            if t_ns < self.sim.t_ns:
+                return  # a duplicate for a tick already stepped
+            if t_ns > self.sim.t_ns:
+                self._reject(t_ns, CommandError(f'stamp ahead of the plant at {self.sim.t_ns} ns'))
+                return
+            try:
+                self.sim.apply(command_from_msg(msg))
+            except CommandError as err:
+                self._reject(t_ns, err)  # the tick still advances with the held command
+            if self._check_finished():
+                return
+            self.sim.step()
+            self._publish_tick()
+            return
+        if self._command_stamp_ns is not None and t_ns < self._command_stamp_ns:
+            return  # older than the command in use
+        try:
+            self.sim.apply(command_from_msg(msg))
+        except CommandError as err:
+            self._reject(t_ns, err)
+            return
+        self._command_stamp_ns = t_ns
+        if self._watchdog_active:
+            self._watchdog_active = False
+            self.get_logger().info(f'joint commands resumed at t = {t_ns} ns')
+
+    def _realtime_tick(self) -> None:
+        if self._finished or self._check_finished():
+            return
+        timeout_ns = round(self.sim.params['command_timeout_s'] * NS_PER_S)
+        # Before the first command its age counts from t = 0: a grace period at the start.
+        last_ns = 0 if self._command_stamp_ns is None else self._command_stamp_ns
+        stale = self.sim.t_ns - last_ns > timeout_ns
+        if stale:
+            self.sim.apply(WATCHDOG_COMMAND)
+            if not self._watchdog_active:
+                self._watchdog_active = True
+                self.get_logger().warning(
+                    f'command watchdog: no joint command newer than '
+                    f'{self.sim.params["command_timeout_s"]} s at t = {self.sim.t_ns} ns; '
+                    f'insertion stopped, rotation held'
+                )
+        self.sim.step()
+        self._publish_tick()
+
+
+def main(args=None) -> None:
+    """Console-script entry point (exit code 2 on bad parameters)."""
+    rclpy.init(args=args)
+    try:
+        node = PlantNode()
+    except PlantConfigError as err:
+        get_logger('needle_plant').error(f'bad parameters: {err}')
+        rclpy.try_shutdown()
+        sys.exit(EXIT_CONFIG_ERROR)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

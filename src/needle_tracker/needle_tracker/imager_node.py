@@ -1,0 +1,138 @@
+"""needle_imager: transverse B-mode frames of the needle at the probe plane.
+
+Subscribes to the true tip pose (/needle/tip_pose/ground_truth), records it in the
+ImagerCore's shaft history every tick and, on frame ticks (k % N == 0), publishes
+/ultrasound/image (mono8, frame 'us_probe') and then /ultrasound/probe_pose (frame 'tissue'),
+both with the stamp of the pose. Bad poses (NaN, off the tick grid) are counted and skipped.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from needle_plant.ticks import frames_per_tick, is_frame_tick, period_ns, tick_index
+from needle_tracker.chain import ImagerCore
+from needle_tracker.errors import NeedleTrackerError, TrackerConfigError
+from needle_tracker.msg_conv import image_msg, pose_from_msg, stamp_msg, stamp_ns
+from needle_tracker.params import IMAGER_PARAMETERS, validate_imager
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Image
+
+SENSOR_QOS = QoSProfile(
+    depth=50, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+)
+WARN_THROTTLE_S = 2.0
+
+
+class ImagerNode(Node):
+    """Renders a frame from the ground-truth pose of every frame tick."""
+
+    def __init__(self) -> None:
+        super().__init__('needle_imager')
+        for name, (default, description) in IMAGER_PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        values = {name: self.get_parameter(name).value for name in IMAGER_PARAMETERS}
+        self.params = validate_imager(values)  # TrackerConfigError -> main exits 2
+        self.core = ImagerCore(self.params)
+        self.dt_ns = period_ns('control_period_s', self.params['control_period_s'])
+        self.n_per_frame = frames_per_tick(
+            self.params['control_period_s'], self.params['frame_period_s']
+        )
+        self.last_ns: int | None = None
+        self._last_frame_msgs: tuple | None = None  # (image, probe pose) of the last frame tick
+        self.frames = 0
+        self.bad_messages = 0
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+
+        self.image_pub = self.create_publisher(Image, '/ultrasound/image', SENSOR_QOS)
+        self.probe_pub = self.create_publisher(PoseStamped, '/ultrasound/probe_pose', SENSOR_QOS)
+        self.create_subscription(
+            PoseStamped, '/needle/tip_pose/ground_truth', self.on_pose, SENSOR_QOS
+        )
+        self.get_logger().info(
+            f'imaging every {self.n_per_frame} ticks of {self.params["control_period_s"]} s, '
+            f'probe lag {self.params["probe_lag_m"]} m'
+        )
+
+    def on_set_parameters(self, params) -> SetParametersResult:
+        """Every imager parameter shapes the images already drawn: read-only while running."""
+        for p in params:
+            if p.name in IMAGER_PARAMETERS and p.value != self.params[p.name]:
+                return SetParametersResult(successful=False, reason='read-only while running')
+        return SetParametersResult(successful=True)
+
+    def _bad(self, why: str) -> None:
+        self.bad_messages += 1
+        self.get_logger().warning(
+            f'skipped a bad message ({self.bad_messages} so far): {why}',
+            throttle_duration_sec=WARN_THROTTLE_S,
+        )
+
+    def on_pose(self, msg: PoseStamped) -> None:
+        """Record the pose; render and publish on frame ticks."""
+        t_ns = stamp_ns(msg.header)
+        if self.last_ns is not None and t_ns <= self.last_ns:
+            if t_ns == self.last_ns and self._last_frame_msgs is not None:
+                # the plant re-sends a tick when its command did not come: the frame may be
+                # what was lost, so send it again (consumers ignore what they already have)
+                image, probe = self._last_frame_msgs
+                self.image_pub.publish(image)
+                self.probe_pub.publish(probe)
+            return  # a re-sent tick (lockstep) or an old message: already imaged
+        try:
+            k = tick_index(t_ns, self.dt_ns)
+            p, R = pose_from_msg(msg.pose)
+            t_s = t_ns * 1e-9
+            self.core.observe(t_s, p, R)
+        except NeedleTrackerError as err:
+            self._bad(f'ground-truth pose at {t_ns} ns: {err}')
+            return
+        except ValueError as err:  # TickError: stamp off the control grid
+            self._bad(f'ground-truth pose: {err}')
+            return
+        self.last_ns = t_ns
+        if not is_frame_tick(k, self.n_per_frame):
+            self._last_frame_msgs = None
+            return
+        frame = self.core.render(t_s)
+        image = image_msg(frame.image, 'mono8', t_ns, 'us_probe')
+        self.image_pub.publish(image)
+        probe = PoseStamped()
+        probe.header.stamp = stamp_msg(t_ns)
+        probe.header.frame_id = 'tissue'
+        probe.pose.position.z = float(frame.probe_depth_m)
+        probe.pose.orientation.w = 1.0
+        self.probe_pub.publish(probe)
+        self._last_frame_msgs = (image, probe)
+        self.frames += 1
+
+
+def main(args=None) -> None:
+    """Console script needle_imager (entry point imager_node)."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = ImagerNode()
+        rclpy.spin(node)
+    except TrackerConfigError as err:
+        get_logger('needle_imager').error(f'bad parameters: {err}')
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if code:
+        sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()
