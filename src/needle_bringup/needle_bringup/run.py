@@ -104,6 +104,7 @@ STOP_TIMEOUT_S = 10.0
 KILL_TIMEOUT_S = 5.0
 LOG_TAIL_LINES = 15
 DEATH_MARGIN_S = 1.0
+SETTLE_S = 0.3
 RECORDER_NAME = 'recorder'  # process names in logs and reports
 ROUTER_NAME = 'router'
 _POLL_S = 0.05
@@ -216,7 +217,11 @@ def process_usage(pid: int) -> dict[str, float] | None:
     except (OSError, IndexError):
         return None
     ticks = os.sysconf('SC_CLK_TCK')
-    fields = {line.split(':')[0]: line.split(':')[1].split()[0] for line in status if ':' in line}
+    fields: dict[str, str] = {}
+    for line in status:
+        key, _, value = line.partition(':')
+        if value.split():
+            fields[key] = value.split()[0]
     # /proc/PID/stat after the ')': state is field 3, so utime (14) and stime (15) are at 11, 12
     return {
         'cpu_s': (int(stat[11]) + int(stat[12])) / ticks,
@@ -624,6 +629,10 @@ class Orchestrator:
             self._open_watcher()
             self._start_nodes()
             self._wait_ready()
+            # The graph shows a subscription (liveliness token) a moment before every
+            # publisher's session has its declaration: without this pause the first message
+            # of a topic can miss the recorder.
+            time.sleep(SETTLE_S)
             self._call_start()
             self.end_reason = self._watch()
         except _InterruptedError:
@@ -645,7 +654,9 @@ class Orchestrator:
 
     def _stop(self, proc: _Proc) -> None:
         if proc.poll() is None:
-            usage = process_usage(proc.popen.pid)
+            usage = None
+            with contextlib.suppress(ValueError):  # a /proc format we do not know: no figure
+                usage = process_usage(proc.popen.pid)
             if usage is not None:
                 self.resources[proc.name] = usage
             with contextlib.suppress(ProcessLookupError):

@@ -27,7 +27,11 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     'pacing': ('max', "'max' (lockstep with the command of each tick) or 'realtime'"),
     'realtime_factor': (1.0, 'realtime pacing: sim seconds per wall second, > 0 (tunable)'),
     'autostart': (True, 'start once /needle/joint_commands has a publisher (else ~/start)'),
-    'lockstep_resend_s': (1.0, 'max pacing: re-publish the tick after this many wall seconds'),
+    'lockstep_resend_s': (
+        5.0,
+        'max pacing: re-publish the tick when its command has not come after this many wall '
+        'seconds (a lost message; the first tick can take a second while the nodes warm up)',
+    ),
     'command_timeout_s': (0.25, 'realtime pacing: hold when the command is older [sim s]'),
     'seed': (0, 'scenario seed; plant stream numpy default_rng([seed, 1])'),
     'tissue': ('fallahi_tissue1', 'tissue preset name (needle_plant.tissue.PRESETS)'),

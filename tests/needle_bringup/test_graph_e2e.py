@@ -1,0 +1,303 @@
+"""End to end: `needle run` starts the real node processes on a private router and records a bag.
+
+Every test here runs the whole graph (router from the fixture, recorder, planner, controller,
+tracker, imager, plant: one process each) through the `needle` console script, then reads the
+bag with the `mcap` library and rosbags' AnyReader. Scenarios are cut-down paper cases under
+tests/needle_bringup/scenarios/ so that each run takes seconds of simulated time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+
+from needle_bringup.analysis import analyze_bag
+from needle_bringup.inprocess import run_scenario
+from needle_bringup.scenario import load_scenario
+
+HERE = Path(__file__).resolve().parent
+SCENARIOS = HERE / 'scenarios'
+NEEDLE = str(Path(sys.executable).with_name('needle'))
+ROS2 = str(Path(sys.executable).with_name('ros2'))
+RUN_TIMEOUT_S = 240.0
+
+
+def needle_run(
+    env, bag: Path, scenario: str, *extra: str
+) -> tuple[subprocess.CompletedProcess, dict]:
+    out_json = bag.parent / f'{bag.name}.json'
+    proc = subprocess.run(
+        [
+            NEEDLE,
+            'run',
+            str(SCENARIOS / f'{scenario}.yaml'),
+            '--bag',
+            str(bag),
+            '--json',
+            str(out_json),
+            '--no-plots',
+            *extra,
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=RUN_TIMEOUT_S,
+    )
+    data = json.loads(out_json.read_text()) if out_json.exists() else {}
+    return proc, data
+
+
+def mcap_counts(bag: Path) -> dict[str, int]:
+    """Messages per topic, read with the mcap library (independent of rosbags)."""
+    counts: dict[str, int] = {}
+    for mcap_file in bag.glob('*.mcap'):
+        with mcap_file.open('rb') as f:
+            for _schema, channel, _message in make_reader(f).iter_messages():
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts
+
+
+def anyreader_payloads(bag: Path, topic: str) -> list[bytes]:
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [bytes(raw) for _c, _t, raw in reader.messages(connections=conns)]
+
+
+def graph_env(zenoh_router, domain: int) -> dict[str, str]:
+    """Nodes on the session's private router, in a ROS domain of their own."""
+    env = dict(os.environ)
+    for name in ('ZENOH_SESSION_CONFIG_URI', 'ZENOH_ROUTER_CONFIG_URI'):
+        env.pop(name, None)
+    env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["{zenoh_router.endpoint}"]'
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env['ZENOH_ROUTER_CHECK_ATTEMPTS'] = '-1'
+    return env
+
+
+@pytest.fixture(scope='module')
+def fallahi_runs(tmp_path_factory, zenoh_router):
+    """Two lockstep runs of the short Fallahi scenario with the same seed; several tests
+    read them."""
+    root = tmp_path_factory.mktemp('fallahi')
+    runs = []
+    for i in range(2):
+        bag = root / f'run{i}'
+        proc, data = needle_run(graph_env(zenoh_router, 221), bag, 'short_fallahi', '--seed', '3')
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+        runs.append((bag, data))
+    return runs
+
+
+def test_fallahi_run_records_every_topic_with_the_expected_counts(fallahi_runs) -> None:
+    bag, data = fallahi_runs[0]
+    counts = mcap_counts(bag)
+    ticks = len(analyze_bag(bag).t_s)
+    assert 590 <= ticks <= 610  # 12 mm at 2 mm/s, 10 ms ticks (+ the ticks the stage needs)
+    # per tick: the plant's state, the tracker's estimate, the controller's command and state
+    for topic in (
+        '/needle/joint_states',
+        '/needle/tip_pose/ground_truth',
+        '/needle/joint_commands',
+        '/needle/tip_estimate',
+        '/needle/controller/state',
+        '/needle/tracker/status',
+    ):
+        assert counts[topic] == ticks, (topic, counts[topic], ticks)
+    frames = (ticks + 4) // 5  # a frame every 5th tick (20 Hz images, 100 Hz control)
+    assert counts['/ultrasound/image'] == frames
+    assert counts['/ultrasound/probe_pose'] == frames
+    assert counts['/needle/tracker/debug_image'] == frames
+    assert counts['/needle/desired_path'] == 1
+    assert counts['/needle/obstacles'] == 1
+    assert counts['/clock'] >= ticks
+    # rosbags reads the same bag, message for message
+    with AnyReader([bag]) as reader:
+        seen = {}
+        for conn, _t, _raw in reader.messages():
+            seen[conn.topic] = seen.get(conn.topic, 0) + 1
+    assert seen == counts
+    assert {
+        t: n for t, n in data['messages'].items() if n
+    } == counts  # metadata lists 0-count topics
+    assert data['end_reason'] == 'depth reached'
+    assert data['sim_time_s'] == pytest.approx((ticks - 1) * 0.01)
+    assert set(data['processes']) >= {'needle_plant', 'needle_tracker', 'needle_controller'}
+
+
+def test_fallahi_run_accuracy_is_in_the_expected_range(fallahi_runs) -> None:
+    _bag, data = fallahi_runs[0]
+    m = data['metrics']
+    # ultrasound feedback, first 12 mm: the study gives max errors of ~0.2 mm (paper's
+    # experiments: up to 1.5 mm over 140 mm); 0.5 mm would mean the loop is not closed well
+    assert m['x']['max_mm'] < 0.5 and m['y']['max_mm'] < 0.5
+    assert m['x']['mae_mm'] < 0.3 and m['y']['mae_mm'] < 0.3
+
+
+def test_two_lockstep_runs_give_byte_identical_commands(fallahi_runs) -> None:
+    (bag_a, _), (bag_b, _) = fallahi_runs
+    a = anyreader_payloads(bag_a, '/needle/joint_commands')
+    b = anyreader_payloads(bag_b, '/needle/joint_commands')
+    assert len(a) > 500
+    assert a == b
+
+
+def test_graph_run_equals_the_in_process_run_of_the_same_scenario(fallahi_runs) -> None:
+    bag, _ = fallahi_runs[0]
+    graph = analyze_bag(bag)
+    scenario = load_scenario(SCENARIOS / 'short_fallahi.yaml').with_overrides(seed=3)
+    local = run_scenario(scenario)
+    assert graph.t_s.shape == local.t_s.shape
+    # the same cores on the same inputs: bit-identical (any transport loss or reordering
+    # would show here)
+    np.testing.assert_array_equal(graph.tip_m, local.tip_m)
+    np.testing.assert_array_equal(graph.estimate_m, local.estimate_m)
+    np.testing.assert_array_equal(graph.rotation_rad, local.rotation_rad)
+    assert graph.metrics.as_dict() == local.metrics.as_dict()
+
+
+def test_rucker_target_run_ends_on_e_z_and_hits_the_target(tmp_path, zenoh_router) -> None:
+    bag = tmp_path / 'rucker'
+    proc, data = needle_run(graph_env(zenoh_router, 222), bag, 'short_rucker')
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert data['end_reason'] == 'controller done'
+    counts = mcap_counts(bag)
+    ticks = len(analyze_bag(bag).t_s)
+    assert counts['/needle/joint_commands'] >= ticks
+    assert counts['/needle/target'] >= 1
+    assert '/ultrasound/image' not in counts  # EM feedback: no imager in this scenario
+    # Rucker Table I: 0.46 mm mean with an EM tracker; our EM model + UKF gives ~0.02-0.1 mm
+    assert data['metrics']['final_error_mm'] < 1.0
+    local = run_scenario(load_scenario(SCENARIOS / 'short_rucker.yaml'))
+    assert data['metrics']['final_error_mm'] == pytest.approx(local.metrics.final_error_mm)
+
+
+def _pids_of(module: str, domain: int) -> list[int]:
+    """PIDs of this user's processes running `python -m module` in ROS domain `domain`."""
+    pids = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmd = (entry / 'cmdline').read_bytes().split(b'\0')
+            environ = (entry / 'environ').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if module.encode() in cmd and f'ROS_DOMAIN_ID={domain}'.encode() in environ:
+            pids.append(int(entry.name))
+    return pids
+
+
+def _ros2(env, *args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
+    return subprocess.run([ROS2, *args], env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_router) -> None:
+    """Realtime run: ros2 topic list/echo/hz on the live graph, a controller switch through
+    ros2 param set, then SIGKILL of the tracker: the watchdog stops the insertion and
+    `needle run` reports the dead node, exits non-zero and leaves a readable bag."""
+    domain = 223
+    env = graph_env(zenoh_router, domain)
+    bag = tmp_path / 'live'
+    run = subprocess.Popen(
+        [
+            NEEDLE,
+            'run',
+            str(SCENARIOS / 'switch_em.yaml'),
+            '--bag',
+            str(bag),
+            '--no-plots',
+            '--json',
+            str(tmp_path / 'live.json'),
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        # with the type given, echo waits for the first message (the graph is still starting)
+        echo = _ros2(
+            env,
+            'topic',
+            'echo',
+            '--once',
+            '/needle/controller/state',
+            'diagnostic_msgs/msg/DiagnosticArray',
+            timeout=90.0,
+        )
+        assert echo.returncode == 0, echo.stderr
+        assert 'fallahi_pwm_smc' in echo.stdout
+        listed = _ros2(env, 'topic', 'list', '-t')
+        assert '/needle/tip_estimate [nav_msgs/msg/Odometry]' in listed.stdout
+        assert '/needle/joint_commands [sensor_msgs/msg/JointState]' in listed.stdout
+        hz = subprocess.Popen(
+            [ROS2, 'topic', 'hz', '/needle/joint_states'],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        time.sleep(4.0)
+        hz.send_signal(signal.SIGINT)
+        hz_out = hz.communicate(timeout=10.0)[0]
+        rates = [
+            float(line.split()[-1])
+            for line in hz_out.splitlines()
+            if line.startswith('average rate:')
+        ]
+        assert rates, hz_out
+        assert 80.0 < rates[-1] < 120.0  # 100 Hz ticks in realtime pacing x1
+        switched = _ros2(env, 'param', 'set', '/needle_controller', 'controller_type', 'rucker_smc')
+        assert 'Set parameter successful' in switched.stdout, switched.stdout + switched.stderr
+        refused = _ros2(env, 'param', 'set', '/needle_controller', 'controller_type', 'nope')
+        assert "Setting parameter failed: unknown controller_type 'nope'" in refused.stderr
+        assert 'rucker_smc' in refused.stderr  # the valid names are listed
+        time.sleep(1.5)
+        tracker = _pids_of('needle_tracker.tracker_node', domain)
+        assert len(tracker) == 1, tracker
+        killed_at = time.monotonic()
+        os.kill(tracker[0], signal.SIGKILL)
+        output = run.communicate(timeout=60.0)[0]
+    finally:
+        if run.poll() is None:
+            run.send_signal(signal.SIGINT)
+            run.wait(30.0)
+    assert run.returncode == 3, output[-3000:]
+    assert 'needle_tracker' in output and 'exited' in output
+    assert time.monotonic() - killed_at < 30.0
+    result = analyze_bag(bag)  # the bag is readable after the death
+    types = set(result.controller_types)
+    assert {'fallahi_pwm_smc', 'rucker_smc'} <= types
+    assert result.switches[-1] >= 1
+    # the watchdog: after the last estimate + its timeout, the insertion stage stands still
+    with AnyReader([bag]) as reader:
+        est = [c for c in reader.connections if c.topic == '/needle/tip_estimate']
+        js = [c for c in reader.connections if c.topic == '/needle/joint_states']
+        last_est = max(
+            reader.deserialize(raw, c.msgtype).header.stamp.sec * 10**9
+            + reader.deserialize(raw, c.msgtype).header.stamp.nanosec
+            for c, _t, raw in reader.messages(connections=est)
+        )
+        joints = []
+        for c, _t, raw in reader.messages(connections=js):
+            m = reader.deserialize(raw, c.msgtype)
+            joints.append(
+                (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m.position[0], m.velocity[0])
+            )
+    timeout_ns = 500_000_000
+    after = [j for j in joints if j[0] > last_est + timeout_ns + 100_000_000]
+    assert len(after) >= 10, 'the run did not go on long enough after the watchdog tripped'
+    assert max(abs(j[2]) for j in after) < 1e-6  # insertion velocity zero
+    assert after[-1][1] - after[0][1] < 1e-6  # insertion position stands still
+    before = [j for j in joints if j[0] <= last_est]
+    assert before[-1][2] > 1e-4  # it was inserting until then
