@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -175,6 +176,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument('--json', type=Path, metavar='FILE', help='also write run.json here')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    parser.add_argument(
+        '--in-process',
+        action='store_true',
+        help="no middleware: call the nodes' cores in one process in the lockstep order "
+        '(the same trajectory as a --rate max graph run; no bag, no plots)',
+    )
     parser.add_argument(
         '--timeout',
         type=_positive_seconds,
@@ -739,6 +746,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     except ScenarioError as err:
         console.print(f'error: {err}', style='red')
         return EXIT_USAGE
+    if getattr(args, 'in_process', False):
+        return _run_in_process(args, console, scenario)
     bag.parent.mkdir(parents=True, exist_ok=True)
     console.print(f'scenario {scenario.name}: {scenario.description}')
     console.print(
@@ -775,6 +784,47 @@ def run(args: argparse.Namespace, console: Console) -> int:
     console.print(f'bag: {bag}')
     console.print(f'report: {bag / REPORT_DIR}')
     return code
+
+
+def _run_in_process(args: argparse.Namespace, console: Console, scenario: Scenario) -> int:
+    """`needle run --in-process`: the scenario's cores without processes or topics."""
+    from types import SimpleNamespace
+
+    from needle_bringup.analysis import metrics_table
+    from needle_bringup.inprocess import run_scenario
+
+    console.print(f'scenario {scenario.name} (in process): {scenario.description}')
+    t0 = time.monotonic()
+    result = run_scenario(scenario)
+    wall = time.monotonic() - t0
+    est = result.estimate_m[:, :2] - result.tip_m[:, :2]
+    view = SimpleNamespace(
+        bag=Path(f'{scenario.name} (in process)'),
+        end_reason=result.end_reason,
+        sim_time_s=float(result.t_s[-1]),
+        metrics=result.metrics,
+        estimate_rms_mm=float(np.sqrt(np.mean(np.sum(est * est, axis=1))) * 1e3),
+        t_s=result.t_s,
+    )
+    console.print(metrics_table(view, scenario.paper))
+    out = {
+        'in_process': True,
+        'scenario': scenario.name,
+        'seed': scenario.seed,
+        'end_reason': result.end_reason,
+        'sim_time_s': view.sim_time_s,
+        'wall_time_s': wall,
+        'metrics': result.metrics.as_dict(),
+        'estimate_rms_mm': view.estimate_rms_mm,
+        'sensing': result.sensing,
+        'paper': scenario.paper,
+    }
+    if args.json:
+        from needle_bringup.studies.common import write_json
+
+        write_json(args.json, out)
+        console.print(f'json: {args.json}')
+    return EXIT_OK
 
 
 def _analyze(args: argparse.Namespace, console: Console, bag: Path, out: dict[str, Any]) -> int:
