@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed
 # puts its rclpy on PYTHONPATH, which the venv's python sees too).
 HAVE_ROS_RCLPY := $(PY) -c "import rclpy, sys; sys.exit('rclpy_zenoh' in rclpy.__file__)"
 
-.PHONY: demo test lint bench venv clean
+.PHONY: demo test lint bench venv clean sample-bag
 
 venv: $(STAMP)
 
@@ -27,8 +27,15 @@ $(STAMP): requirements.txt $(foreach p,$(PKGS),src/$(p)/setup.py) src/rclpy_zeno
 	fi
 	touch $(STAMP)
 
+# the default scenario (Fallahi case 1) as a node graph, recorded to bags/; prints the metrics
+# table and where the bag and plots are
 demo: $(STAMP)
-	$(VENV)/bin/needle study fallahi-table2 --trials 3
+	$(VENV)/bin/needle run
+
+# the small committed sample bag (bags/README.md)
+sample-bag: $(STAMP)
+	rm -rf bags/sample_fallahi_case1
+	$(VENV)/bin/needle run bags/sample_scenario.yaml --bag bags/sample_fallahi_case1 --no-plots
 
 test: $(STAMP)
 	$(PY) -m pytest
