@@ -301,3 +301,41 @@ def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_route
     assert after[-1][1] - after[0][1] < 1e-6  # insertion position stands still
     before = [j for j in joints if j[0] <= last_est]
     assert before[-1][2] > 1e-4  # it was inserting until then
+
+
+def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router) -> None:
+    env = graph_env(zenoh_router, 224)
+    bag = tmp_path / 'interrupted'
+    run = subprocess.Popen(
+        [NEEDLE, 'run', str(SCENARIOS / 'short_fallahi.yaml'), '--bag', str(bag), '--no-plots'],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        # wait until the insertion runs (the controller's state is on the wire)
+        echo = _ros2(
+            env,
+            'topic',
+            'echo',
+            '--once',
+            '/needle/controller/state',
+            'diagnostic_msgs/msg/DiagnosticArray',
+            timeout=90.0,
+        )
+        assert echo.returncode == 0, echo.stderr
+        run.send_signal(signal.SIGINT)  # what Ctrl-C in the terminal sends
+        output = run.communicate(timeout=60.0)[0]
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait(10.0)
+    assert run.returncode == 130, output[-3000:]
+    info = _ros2(env, 'bag', 'info', str(bag))
+    assert info.returncode == 0, info.stderr
+    assert '/needle/joint_commands' in info.stdout
+    counts = mcap_counts(bag)
+    assert counts['/needle/joint_states'] > 0
+    with AnyReader([bag]) as reader:
+        assert sum(c.msgcount for c in reader.connections) == sum(counts.values())

@@ -5,15 +5,37 @@ generation at the probe plane, needle detection, the UKF on the needle kinematic
 EM tracker model, and NEES/NIS consistency helpers.
 """
 
-from needle_tracker.consistency import ConsistencyStats, chi2_band
-from needle_tracker.detector import Detection, detect_needle
-from needle_tracker.em import EMReading, EMSensor
-from needle_tracker.errors import DetectorInputError, ImagingError, TrackerConfigError
-from needle_tracker.geometry import ImageGeometry
-from needle_tracker.imaging import Frame, ImagerParams, UltrasoundImager
-from needle_tracker.kalman import DeflectionKF
-from needle_tracker.sensors import PositionSensor
-from needle_tracker.ukf import NeedleUKF
+import importlib
+
+# Names load on first use (PEP 562), so a node importing one submodule does not pay for the
+# others: the imager node needs neither filterpy nor scipy.stats (about 40 MB of RSS).
+_SOURCES = {
+    'ConsistencyStats': 'consistency',
+    'chi2_band': 'consistency',
+    'Detection': 'detector',
+    'detect_needle': 'detector',
+    'EMReading': 'em',
+    'EMSensor': 'em',
+    'DetectorInputError': 'errors',
+    'ImagingError': 'errors',
+    'TrackerConfigError': 'errors',
+    'ImageGeometry': 'geometry',
+    'Frame': 'imaging',
+    'ImagerParams': 'imaging',
+    'UltrasoundImager': 'imaging',
+    'DeflectionKF': 'kalman',
+    'PositionSensor': 'sensors',
+    'NeedleUKF': 'ukf',
+}
+
+
+def __getattr__(name: str):
+    if name in _SOURCES:
+        value = getattr(importlib.import_module(f'needle_tracker.{_SOURCES[name]}'), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'needle_tracker' has no attribute {name!r}")
+
 
 __all__ = [
     'ConsistencyStats',

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,10 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 from needle_plant.history import ShaftHistory
 from needle_plant.ticks import RNG_STREAM_IMAGER, RNG_STREAM_TRACKER
 from needle_tracker.detector import DEFAULT_NEEDLE_DIAMETER_PX, Detection, detect_needle
-from needle_tracker.em import EMSensor
 from needle_tracker.errors import ImagingError, MeasurementError
 from needle_tracker.imaging import Frame, UltrasoundImager
-from needle_tracker.kalman import DeflectionKF
 from needle_tracker.overlay import render_debug
 from needle_tracker.params import (
     geometry_from,
@@ -45,8 +43,12 @@ from needle_tracker.params import (
     validate_imager,
     validate_tracker,
 )
-from needle_tracker.sensors import PositionSensor
-from needle_tracker.ukf import NeedleUKF
+
+if TYPE_CHECKING:  # the filters load with the first TrackerCore (the imager never needs them)
+    from needle_tracker.em import EMSensor
+    from needle_tracker.kalman import DeflectionKF
+    from needle_tracker.sensors import PositionSensor
+    from needle_tracker.ukf import NeedleUKF
 
 __all__ = [
     'GATE_RADIUS_NEEDLE_DIAMETERS',
@@ -207,6 +209,10 @@ class TrackerCore:
         sigma3 = tuple(sigma) if isinstance(sigma, tuple) else (sigma, sigma, sigma)
         rate_hz = 1.0 / p['frame_period_s']
         extra_kf = dict(kf_params or {})
+        from needle_tracker.em import EMSensor
+        from needle_tracker.kalman import DeflectionKF
+        from needle_tracker.sensors import PositionSensor
+
         self.kf: DeflectionKF | None = None
         self.ukf: NeedleUKF | None = None
         self.sensor: PositionSensor | EMSensor | None = None
@@ -242,6 +248,8 @@ class TrackerCore:
         self._last_detection: Detection | None = None
 
     def _make_ukf(self, p0: NDArray[np.float64], R0: NDArray[np.float64]) -> NeedleUKF:
+        from needle_tracker.ukf import NeedleUKF
+
         return NeedleUKF(
             curvature_per_m=self.params['curvature_estimate_per_m'],
             initial_position_m=p0,
