@@ -305,6 +305,7 @@ class Orchestrator:
         self.problems: list[str] = []
         self.exit_codes: dict[str, int | None] = {}
         self._death_wall: float | None = None
+        self._node_params_file: Path | None = None
         self.resources: dict[str, dict[str, float]] = {}  # per process: cpu_s, rss_mib, ...
         self.interrupted = False
         self._node: Any = None
@@ -370,6 +371,9 @@ class Orchestrator:
             str(self.bag),
         ]
         self.recorder = self._spawn(RECORDER_NAME, argv)
+
+    def _wait_bag_created(self) -> None:
+        """Wait until the recorder has made the bag folder, then move the report into it."""
         deadline = time.monotonic() + BAG_CREATE_TIMEOUT_S
         while not self.bag.is_dir():
             if self.recorder.poll() is not None:
@@ -386,7 +390,12 @@ class Orchestrator:
         self.staging.rename(self.report)
 
     def _start_nodes(self) -> None:
-        params = self.report / 'params.yaml'
+        # The nodes start while the recorder is still creating the bag (their imports are
+        # most of the start-up), so they read a params file whose path does not move; the
+        # copy in the report is the same file content.
+        params = self.staging.parent / f'.{self.bag.name}.params.yaml'
+        shutil.copyfile(self.staging / 'params.yaml', params)
+        self._node_params_file = params
         for name in self.scenario.nodes:
             argv = [
                 sys.executable,
@@ -633,8 +642,9 @@ class Orchestrator:
         try:
             self._ensure_router()
             self._start_recorder()
-            self._open_watcher()
             self._start_nodes()
+            self._open_watcher()
+            self._wait_bag_created()
             self._wait_ready()
             # The graph shows a subscription (liveliness token) a moment before every
             # publisher's session has its declaration: without this pause the first message
@@ -691,6 +701,9 @@ class Orchestrator:
             )
 
     def shutdown(self) -> None:
+        if self._node_params_file is not None:
+            self._node_params_file.unlink(missing_ok=True)  # the nodes read it at start
+            self._node_params_file = None
         order = [n for n in SHUTDOWN_ORDER if n in self.procs]
         order += [n for n in self.procs if n not in order]
         for name in order:
