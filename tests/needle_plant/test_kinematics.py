@@ -153,3 +153,32 @@ def test_batch_equals_per_item():
         R_i, p_i = step_exact(R0[i], p0[i], u1[i], u2[i], k[i], dt[i])
         np.testing.assert_allclose(R_b[i], R_i, rtol=0, atol=1e-15)
         np.testing.assert_allclose(p_b[i], p_i, rtol=0, atol=1e-15)
+
+
+def test_quaternion_conversions_match_scipy_and_round_trip() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from needle_plant.kinematics import quaternion_from_rotation, rotation_from_quaternion
+
+    Rs = Rotation.random(2000, random_state=7).as_matrix()
+    # the half-turns, where Shepperd's method must pick a diagonal pivot
+    Rs = [*Rs, np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0])]
+    for R in Rs:
+        q = quaternion_from_rotation(R)
+        assert q[3] >= 0.0
+        assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
+        np.testing.assert_allclose(rotation_from_quaternion(*q), R, atol=2e-15)
+        ref = Rotation.from_matrix(R).as_quat(canonical=True)
+        if q[3] > 1e-9:  # at w = 0 the sign of (x, y, z) is a convention
+            np.testing.assert_allclose(q, ref, atol=2e-15)
+
+
+def test_quaternion_conversions_refuse_bad_input() -> None:
+    from needle_plant.kinematics import quaternion_from_rotation, rotation_from_quaternion
+
+    with pytest.raises(KinematicsError, match='finite and nonzero'):
+        rotation_from_quaternion(0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(KinematicsError, match='finite and nonzero'):
+        rotation_from_quaternion(float('nan'), 0.0, 0.0, 1.0)
+    with pytest.raises(KinematicsError, match='shape'):
+        quaternion_from_rotation(np.eye(2))

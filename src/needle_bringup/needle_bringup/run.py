@@ -29,6 +29,7 @@ import math
 import os
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -105,7 +106,7 @@ STOP_TIMEOUT_S = 10.0
 KILL_TIMEOUT_S = 5.0
 LOG_TAIL_LINES = 15
 DEATH_MARGIN_S = 1.0
-SETTLE_S = 0.3
+SETTLE_S = 0.5
 RECORDER_NAME = 'recorder'  # process names in logs and reports
 ROUTER_NAME = 'router'
 _POLL_S = 0.05
@@ -424,33 +425,80 @@ class Orchestrator:
         rclpy.init(args=[], context=self._context, signal_handler_options=SignalHandlerOptions.NO)
         node = Node(RUN_NODE_NAME, context=self._context, start_parameter_services=False)
         self._node = node
+        # Raised when an end rule is first met, so the watch loop sees it at once.
+        self._end_guard = node.create_guard_condition(lambda: None)
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-        node.create_subscription(PoseStamped, '/needle/tip_pose/ground_truth', self._on_truth, qos)
-        node.create_subscription(JointState, '/needle/joint_commands', self._on_command, qos)
-        node.create_subscription(DiagnosticArray, '/needle/controller/state', self._on_state, qos)
+        # Raw subscriptions: the watcher reads a header stamp and one field of three per-tick
+        # topics, so it parses those bytes instead of deserializing whole messages. With
+        # rclpy_zenoh the callbacks run on the transport thread (direct: no executor hand-off,
+        # and the watch loop is not woken per message; the state is guarded by self.lock);
+        # with the real rclpy they run in spin_once as usual.
+        subscribe = getattr(node, '_create_subscription_impl', None)
+        for msg_type, topic, callback in (
+            (PoseStamped, '/needle/tip_pose/ground_truth', self._on_truth),
+            (JointState, '/needle/joint_commands', self._on_command),
+            (DiagnosticArray, '/needle/controller/state', self._on_state),
+        ):
+            if subscribe is not None:
+                subscribe(msg_type, topic, callback, qos, raw=True, direct=True)
+            else:
+                node.create_subscription(msg_type, topic, callback, qos, raw=True)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(node)
 
     @staticmethod
-    def _stamp(header: Any) -> int:
-        return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    def _cdr_header(data: bytes) -> tuple[str, int, int]:
+        """(byte order, header stamp [ns], offset after header.frame_id) of serialized CDR
+        whose message starts with a std_msgs/Header (offsets count the 4-byte encapsulation)."""
+        order = '<' if data[1] == 1 else '>'
+        sec, nanosec, n = struct.unpack_from(order + 'iII', data, 4)
+        return order, sec * 1_000_000_000 + nanosec, 16 + n
 
-    def _on_truth(self, msg: Any) -> None:
-        stamp = self._stamp(msg.header)
+    @staticmethod
+    def _cdr_string(data: bytes, order: str, offset: int) -> tuple[bytes, int]:
+        """(bytes without the NUL, offset after) of the CDR string at `offset` (4-aligned)."""
+        offset = 4 + ((offset - 4 + 3) & ~3)
+        (n,) = struct.unpack_from(order + 'I', data, offset)
+        start = offset + 4
+        if start + n > len(data):
+            raise ValueError(f'string of {n} bytes at {start} overruns {len(data)} bytes')
+        return data[start : start + max(n - 1, 0)], start + n
+
+    def _end_met(self, before: tuple[int | None, ...]) -> None:
+        """Wake the watch loop when a callback set an end stamp (lock held)."""
+        s = self.state
+        if (s.depth_end_ns, s.time_end_ns, s.done_ns) != before:
+            self._end_guard.trigger()
+
+    def _on_truth(self, data: bytes) -> None:
+        try:
+            order, stamp, offset = self._cdr_header(data)
+            # geometry_msgs/Pose follows, float64 aligned to 8: position.z is its third value
+            z = struct.unpack_from(order + 'd', data, 4 + ((offset - 4 + 7) & ~7) + 16)[0]
+        except (struct.error, IndexError):
+            return
         with self.lock:
             s = self.state
+            before = (s.depth_end_ns, s.time_end_ns, s.done_ns)
             if s.first_tick_wall is None:
                 s.first_tick_wall = time.monotonic()
-            s.truth.setdefault(stamp, float(msg.pose.position.z))
+            s.truth.setdefault(stamp, z)
             if stamp > s.last_truth_ns:
-                s.last_truth_ns, s.last_depth_m = stamp, float(msg.pose.position.z)
+                s.last_truth_ns, s.last_depth_m = stamp, z
             self._judge(stamp)
+            self._end_met(before)
 
-    def _on_command(self, msg: Any) -> None:
-        stamp = self._stamp(msg.header)
+    def _on_command(self, data: bytes) -> None:
+        try:
+            _, stamp, _ = self._cdr_header(data)
+        except (struct.error, IndexError):
+            return
         with self.lock:
-            self.state.commands.add(stamp)
+            s = self.state
+            before = (s.depth_end_ns, s.time_end_ns, s.done_ns)
+            s.commands.add(stamp)
             self._judge(stamp)
+            self._end_met(before)
 
     def _judge(self, stamp: int) -> None:
         """Record which end rule tick `stamp` meets once its truth and command are both seen
@@ -463,18 +511,39 @@ class Orchestrator:
         if stamp >= round(end.time_limit_s * 1e9) and s.time_end_ns is None:
             s.time_end_ns = stamp
 
-    def _on_state(self, msg: Any) -> None:
-        for status in msg.status:
-            if status.name != 'needle_controller':
-                continue
-            for kv in status.values:
-                if kv.key == 'done':
-                    with contextlib.suppress(ValueError):
-                        if float(kv.value) >= 0.5:
-                            with self.lock:
-                                stamp = self._stamp(msg.header)
-                                if self.state.done_ns is None or stamp < self.state.done_ns:
-                                    self.state.done_ns = stamp
+    def _on_state(self, data: bytes) -> None:
+        """diagnostic_msgs/DiagnosticArray: the 'done' value of the 'needle_controller' status."""
+        string = self._cdr_string
+        try:
+            order, stamp, offset = self._cdr_header(data)
+            offset = 4 + ((offset - 4 + 3) & ~3)
+            (n_status,) = struct.unpack_from(order + 'I', data, offset)
+            offset += 4
+            done = False
+            for _ in range(n_status):
+                offset += 1  # level (octet)
+                name, offset = string(data, order, offset)
+                _message, offset = string(data, order, offset)
+                _hardware_id, offset = string(data, order, offset)
+                offset = 4 + ((offset - 4 + 3) & ~3)
+                (n_values,) = struct.unpack_from(order + 'I', data, offset)
+                offset += 4
+                for _ in range(n_values):
+                    key, offset = string(data, order, offset)
+                    value, offset = string(data, order, offset)
+                    if name == b'needle_controller' and key == b'done':
+                        with contextlib.suppress(ValueError):
+                            done = done or float(value) >= 0.5
+        except (struct.error, IndexError, ValueError):
+            return
+        if not done:
+            return
+        with self.lock:
+            s = self.state
+            before = (s.depth_end_ns, s.time_end_ns, s.done_ns)
+            if s.done_ns is None or stamp < s.done_ns:
+                s.done_ns = stamp
+            self._end_met(before)
 
     def _spin(self, timeout_s: float = _POLL_S) -> None:
         self._executor.spin_once(timeout_sec=timeout_s)

@@ -23,9 +23,10 @@ batch of independent needles (used by the Rucker bound study).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
 
 from needle_plant.errors import KinematicsError
 
@@ -213,12 +214,38 @@ def angles_from_rotation(R: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
 
 
 def quaternion_from_rotation(R: ArrayLike) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (geometry_msgs order)."""
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (geometry_msgs order).
+
+    Shepperd's method: the largest of 1 + trace and 1 + 2 R_ii - trace is taken as the pivot,
+    so no square root of a small number is used. Plain floats (this runs for every pose
+    message, where scipy's Rotation costs ~10x more per call).
+    """
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3) or not np.all(np.isfinite(R)):
         raise KinematicsError(f'R must be a finite (3, 3) rotation, got shape {R.shape}')
-    q = Rotation.from_matrix(R).as_quat(canonical=True)
-    return float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    trace = r00 + r11 + r22
+    pivot = max(trace, r00, r11, r22)
+    if pivot == trace:
+        w = 0.5 * math.sqrt(max(1.0 + trace, 0.0))
+        f = 0.25 / w
+        x, y, z = (r21 - r12) * f, (r02 - r20) * f, (r10 - r01) * f
+    elif pivot == r00:
+        x = 0.5 * math.sqrt(max(1.0 + 2.0 * r00 - trace, 0.0))
+        f = 0.25 / x
+        w, y, z = (r21 - r12) * f, (r01 + r10) * f, (r02 + r20) * f
+    elif pivot == r11:
+        y = 0.5 * math.sqrt(max(1.0 + 2.0 * r11 - trace, 0.0))
+        f = 0.25 / y
+        w, x, z = (r02 - r20) * f, (r01 + r10) * f, (r12 + r21) * f
+    else:
+        z = 0.5 * math.sqrt(max(1.0 + 2.0 * r22 - trace, 0.0))
+        f = 0.25 / z
+        w, x, y = (r10 - r01) * f, (r02 + r20) * f, (r12 + r21) * f
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if w < 0.0:
+        n = -n  # q and -q are the same rotation: keep w >= 0
+    return x / n, y / n, z / n, w / n
 
 
 def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> NDArray[np.float64]:
@@ -227,11 +254,18 @@ def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> NDArray[
     Every consumer of a pose message converts with this function, and the in-process
     runner applies the same round trip, so graph and in-process see identical R.
     """
-    q = np.array([x, y, z, w], dtype=float)
-    n = float(np.linalg.norm(q))
-    if not (np.all(np.isfinite(q)) and n > 1e-6):
-        raise KinematicsError(f'quaternion must be finite and nonzero, got {q.tolist()}')
-    return Rotation.from_quat(q / n).as_matrix()
+    x, y, z, w = float(x), float(y), float(z), float(w)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (math.isfinite(n) and n > 1e-6):
+        raise KinematicsError(f'quaternion must be finite and nonzero, got {[x, y, z, w]}')
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array(
+        [
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+            [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+            [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+        ]
+    )
 
 
 def fallahi_rates(state: ArrayLike, v: float, u: float, k: float) -> NDArray[np.float64]:

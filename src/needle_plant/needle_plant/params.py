@@ -28,7 +28,7 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     'realtime_factor': (1.0, 'realtime pacing: sim seconds per wall second, > 0 (tunable)'),
     'autostart': (True, 'start once /needle/joint_commands has a publisher (else ~/start)'),
     'lockstep_resend_s': (
-        5.0,
+        2.0,
         'max pacing: re-publish the tick when its command has not come after this many wall '
         'seconds (a lost message; the first tick can take a second while the nodes warm up)',
     ),

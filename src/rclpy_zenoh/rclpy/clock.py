@@ -229,6 +229,8 @@ class Clock:
         return self.sleep_until(self.now() + rel_time, context)
 
     def _call_jump(self, before_ns: int, after_ns: int, change: ClockChange) -> Any:
+        if not self._jump_handles:
+            return  # the common case: nothing registered (sim time moves at every /clock)
         delta = Duration(nanoseconds=after_ns - before_ns)
         jump = TimeJump(change, delta)
         with self._cond:

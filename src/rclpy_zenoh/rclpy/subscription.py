@@ -105,8 +105,9 @@ class Subscription(ep.Endpoint, Executable):
             time.time_ns(),
         )
         if self._direct:
+            # Processed here; nothing is queued, so the executor is not woken (a direct
+            # callback that makes work, e.g. /clock moving a sim-time timer, wakes it itself).
             self._process(item)
-            self._wake()
             return
         queue = self._queue
         if queue.maxlen is not None and len(queue) == queue.maxlen:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import struct
 import weakref
 from typing import TYPE_CHECKING, Any
 
 from rclpy.clock import ROSClock
+from rclpy.clock_type import ClockType
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 
@@ -16,6 +18,9 @@ __all__ = ['CLOCK_TOPIC', 'USE_SIM_TIME_NAME', 'TimeSource']
 
 CLOCK_TOPIC = '/clock'
 USE_SIM_TIME_NAME = 'use_sim_time'
+# rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, then int32 sec, uint32 nanosec.
+_CLOCK_CDR = {1: struct.Struct('<iI'), 0: struct.Struct('>iI')}
+_CLOCK_CDR_SIZE = 12
 
 
 class TimeSource:
@@ -63,11 +68,14 @@ class TimeSource:
 
         node = self._get_node()
         if self._clock_sub is None and node is not None:
+            # Raw: every node with use_sim_time gets every /clock sample, so the two stamp
+            # fields are read straight from the CDR bytes instead of building a message.
             self._clock_sub = node._create_subscription_impl(
                 Clock,
                 CLOCK_TOPIC,
-                self.clock_callback,
+                self._on_clock_data,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+                raw=True,
                 direct=True,
             )
 
@@ -129,7 +137,27 @@ class TimeSource:
 
     def clock_callback(self, msg: Any) -> None:
         """Apply a rosgraph_msgs/msg/Clock to every attached clock."""
-        time_from_msg = Time.from_msg(msg.clock)
+        self._apply(Time.from_msg(msg.clock))
+
+    def _on_clock_data(self, data: bytes) -> None:
+        """/clock as serialized CDR; anything but a plain 12-byte Clock takes the full path."""
+        layout = _CLOCK_CDR.get(data[1]) if len(data) == _CLOCK_CDR_SIZE and not data[0] else None
+        if layout is None:
+            from rclpy_zenoh import typesupport
+            from rosgraph_msgs.msg import Clock
+
+            try:
+                msg = typesupport.deserialize(data, Clock)
+            except typesupport.DeserializationError:
+                return  # malformed: ignored, as the typed subscription would drop it
+            self.clock_callback(msg)
+            return
+        sec, nanosec = layout.unpack_from(data, 4)
+        if sec < 0:
+            return  # Time refuses negative stamps
+        self._apply(Time(seconds=sec, nanoseconds=nanosec, clock_type=ClockType.ROS_TIME))
+
+    def _apply(self, time_from_msg: Time) -> None:
         self._last_time_set = time_from_msg
         for clock in self._associated_clocks:
             clock.set_ros_time_override(time_from_msg)

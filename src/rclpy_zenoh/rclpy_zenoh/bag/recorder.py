@@ -32,8 +32,9 @@ FLUSH_PERIOD_S = 0.5
 GIL_SWITCH_INTERVAL_S = 0.0005
 # Seconds between two full graph rescans (graph changes also trigger one at once).
 RESCAN_PERIOD_S = 1.0
-# Longest wait of the writing loop for a queued sample (bounds the reaction to a stop).
-QUEUE_POLL_S = 0.05
+# The writing loop wakes this often and writes everything queued meanwhile (bounds the
+# reaction to a stop). Waking per sample costs a thread hand-off per message on every topic.
+QUEUE_POLL_S = 0.01
 
 
 def default_output_name() -> str:
@@ -150,8 +151,7 @@ class Recorder:
         deadline = None if duration_s is None else time.monotonic() + duration_s
         next_flush = time.monotonic() + flush_period
         next_scan = 0.0
-        get = self._queue.get
-        while not stop.is_set():
+        while True:
             now = time.monotonic()
             if deadline is not None and now >= deadline:
                 break
@@ -159,20 +159,16 @@ class Recorder:
                 self._graph_changed.clear()
                 self._discover()
                 next_scan = now + RESCAN_PERIOD_S
-            try:
-                item = get(timeout=QUEUE_POLL_S)
-            except queue.Empty:
-                item = None
-            if item is not None:
-                self._write(item)
-                for _ in range(1000):  # drain a burst without re-checking the clock each time
-                    try:
-                        self._write(get_nowait(self._queue))
-                    except queue.Empty:
-                        break
+            for _ in range(100_000):  # what came since the last pass (bounded: stop stays prompt)
+                try:
+                    self._write(get_nowait(self._queue))
+                except queue.Empty:
+                    break
             if time.monotonic() >= next_flush:
                 self.flush()
                 next_flush = time.monotonic() + flush_period
+            if stop.wait(QUEUE_POLL_S):
+                break
 
     def close(self) -> None:
         """Stop receiving, write what is queued, close the MCAP file and write metadata.yaml."""
