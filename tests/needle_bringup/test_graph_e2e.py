@@ -339,3 +339,19 @@ def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router) -> No
     assert counts['/needle/joint_states'] > 0
     with AnyReader([bag]) as reader:
         assert sum(c.msgcount for c in reader.connections) == sum(counts.values())
+
+
+def test_time_parametrised_path_graph_equals_in_process(tmp_path, zenoh_router) -> None:
+    """Rucker eq. (24): the path travels as pose stamps (ns) and is rebuilt by the controller;
+    the in-process run crosses the same conversions, so the two agree bit for bit."""
+    bag = tmp_path / 'helix'
+    proc, data = needle_run(graph_env(zenoh_router, 225), bag, 'short_helix')
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    graph = analyze_bag(bag)
+    local = run_scenario(load_scenario(SCENARIOS / 'short_helix.yaml'))
+    assert graph.t_s.size == local.t_s.size == 500  # 5 s of 10 ms ticks
+    np.testing.assert_array_equal(graph.tip_m, local.tip_m)
+    np.testing.assert_array_equal(graph.desired_m, local.desired_m)
+    assert data['metrics'] == local.metrics.as_dict()
+    # eq. (22) tracks the helix: the tip stays within a millimetre of the moving set point
+    assert local.metrics.x.max_mm < 1.0 and local.metrics.y.max_mm < 1.0

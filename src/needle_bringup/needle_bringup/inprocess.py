@@ -100,6 +100,10 @@ def run_nodes(params: NodeParams, *, max_ticks: int | None = None) -> InsertionR
     while True:
         st = plant.state()
         t = ns_to_s(st.t_ns)
+        if t >= params.time_limit_s and ts:
+            # as the bag analysis and run_insertion: ticks at t < the time limit count
+            end_reason = 'time limit'
+            break
         p = np.asarray(st.p, dtype=float).copy()
         R_msg = through_message(st.R)
         joints = tuple(float(v) for v in st.joints)
@@ -139,9 +143,6 @@ def run_nodes(params: NodeParams, *, max_ticks: int | None = None) -> InsertionR
         tick += 1
         if cmd.done and params.controller_done_ends:
             end_reason = 'controller done'
-            break
-        if t >= params.time_limit_s:
-            end_reason = 'time limit'
             break
         try:
             plant.apply(

@@ -107,6 +107,7 @@ KILL_TIMEOUT_S = 5.0
 LOG_TAIL_LINES = 15
 DEATH_MARGIN_S = 1.0
 SETTLE_S = 0.5
+STALL_S = 15.0  # lockstep: no new tick for this long (wall) ends the run as a failure
 RECORDER_NAME = 'recorder'  # process names in logs and reports
 ROUTER_NAME = 'router'
 _POLL_S = 0.05
@@ -275,6 +276,8 @@ class _RunState:
     done_ns: int | None = None
     depth_end_ns: int | None = None  # first tick at the end depth whose command was seen
     time_end_ns: int | None = None  # first tick at the time limit whose command was seen
+    limit_end_ns: int | None = None  # first tick at the plant's safety depth limit
+    last_truth_wall: float | None = None  # monotonic time of the newest tick seen
 
 
 class Orchestrator:
@@ -307,6 +310,9 @@ class Orchestrator:
         self.exit_codes: dict[str, int | None] = {}
         self._death_wall: float | None = None
         self._node_params_file: Path | None = None
+        self._depth_limit_m = float(
+            self.validated.get('needle_plant', {}).get('depth_limit_m', math.inf)
+        )
         self.resources: dict[str, dict[str, float]] = {}  # per process: cpu_s, rss_mib, ...
         self.interrupted = False
         self._node: Any = None
@@ -467,7 +473,7 @@ class Orchestrator:
     def _end_met(self, before: tuple[int | None, ...]) -> None:
         """Wake the watch loop when a callback set an end stamp (lock held)."""
         s = self.state
-        if (s.depth_end_ns, s.time_end_ns, s.done_ns) != before:
+        if (s.depth_end_ns, s.time_end_ns, s.done_ns, s.limit_end_ns) != before:
             self._end_guard.trigger()
 
     def _on_truth(self, data: bytes) -> None:
@@ -479,12 +485,13 @@ class Orchestrator:
             return
         with self.lock:
             s = self.state
-            before = (s.depth_end_ns, s.time_end_ns, s.done_ns)
+            before = (s.depth_end_ns, s.time_end_ns, s.done_ns, s.limit_end_ns)
             if s.first_tick_wall is None:
                 s.first_tick_wall = time.monotonic()
             s.truth.setdefault(stamp, z)
             if stamp > s.last_truth_ns:
                 s.last_truth_ns, s.last_depth_m = stamp, z
+                s.last_truth_wall = time.monotonic()
             self._judge(stamp)
             self._end_met(before)
 
@@ -495,7 +502,7 @@ class Orchestrator:
             return
         with self.lock:
             s = self.state
-            before = (s.depth_end_ns, s.time_end_ns, s.done_ns)
+            before = (s.depth_end_ns, s.time_end_ns, s.done_ns, s.limit_end_ns)
             s.commands.add(stamp)
             self._judge(stamp)
             self._end_met(before)
@@ -510,6 +517,8 @@ class Orchestrator:
             s.depth_end_ns = stamp
         if stamp >= round(end.time_limit_s * 1e9) and s.time_end_ns is None:
             s.time_end_ns = stamp
+        if s.truth[stamp] >= self._depth_limit_m and s.limit_end_ns is None:
+            s.limit_end_ns = stamp  # the plant's safety limit: it stops stepping there
 
     def _on_state(self, data: bytes) -> None:
         """diagnostic_msgs/DiagnosticArray: the 'done' value of the 'needle_controller' status."""
@@ -540,7 +549,7 @@ class Orchestrator:
             return
         with self.lock:
             s = self.state
-            before = (s.depth_end_ns, s.time_end_ns, s.done_ns)
+            before = (s.depth_end_ns, s.time_end_ns, s.done_ns, s.limit_end_ns)
             if s.done_ns is None or stamp < s.done_ns:
                 s.done_ns = stamp
             self._end_met(before)
@@ -663,6 +672,20 @@ class Orchestrator:
                 return 'depth reached'
             if s.time_end_ns is not None:
                 return 'time limit'
+            if s.limit_end_ns is not None:
+                self.problems.append(
+                    f"the tip reached the plant's safety depth limit depth_limit_m = "
+                    f'{self._depth_limit_m} m at t = {s.limit_end_ns * 1e-9:.3f} s before the '
+                    "scenario's end rule held"
+                )
+                return 'depth limit'
+            last = s.last_truth_wall
+        if self.scenario.pacing == 'max' and last is not None and time.monotonic() - last > STALL_S:
+            self.problems.append(
+                f'the lockstep graph stalled: no new tick for {STALL_S:.0f} s of wall time '
+                f'after t = {max(self.state.last_truth_ns, 0) * 1e-9:.3f} s (see the node logs)'
+            )
+            return 'stalled'
         return None
 
     def _watch(self) -> str:

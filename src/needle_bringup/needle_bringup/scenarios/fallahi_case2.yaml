@@ -9,7 +9,7 @@
 needle_plant:
   ros__parameters:
     tissue: fallahi_tissue2
-    curvature_per_m: 0.0          # 0: drawn uniformly in the preset's 2.4..2.7 1/m band
+    curvature_per_m: 2.65         # tissue 2's nominal k (the paper gives the pooled band 2.4..2.7 1/m only)
     inhomogeneity: 0.05
     misalignment_sigma_rad: 0.008726646259971648   # 0.5 deg (alpha0, beta0 ~ N(0, sigma))
 needle_imager:

@@ -17,6 +17,8 @@ needle_plant:
     curvature_per_m: 10.0         # the paper's simulation: k = 10 1/m
     inhomogeneity: 0.0
     ideal_robot: true             # kinematic simulation: inputs applied exactly
+    depth_limit_m: 4.0            # the spiral runs ~3.7 m of arc in free space (the default 0.25 m
+                                  # safety limit is for tissue)
 needle_tracker:
   ros__parameters:
     feedback: ground_truth
