@@ -60,16 +60,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _recorded_topics(bag: Path) -> dict[str, tuple[str, int]]:
-    """topic -> (type, count) from the bag's metadata (or its MCAP summary)."""
+    """topic -> (type, count) from the bag's metadata (or its MCAP summary), via rosbags (so
+    this works with a real ROS 2 install too)."""
+    from rosbags.highlevel import AnyReader
+
     try:
-        from rclpy_zenoh.bag.metadata import load_bag
-    except ImportError:
-        return {}
-    try:
-        contents = load_bag(bag)
-    except Exception as err:  # NotABagError and friends
+        with AnyReader([bag]) as reader:
+            out: dict[str, tuple[str, int]] = {}
+            for conn in reader.connections:
+                _type, count = out.get(conn.topic, (conn.msgtype, 0))
+                out[conn.topic] = (conn.msgtype, count + int(conn.msgcount))
+            return out
+    except Exception as err:  # rosbags' AnyReaderError and the file errors under it
         raise ReplayError(f'cannot read bag {str(bag)!r}: {err}') from err
-    return {t.name: (t.type, int(t.message_count)) for t in contents.topics}
 
 
 def play_command(

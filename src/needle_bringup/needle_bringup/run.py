@@ -316,8 +316,7 @@ class Orchestrator:
         self.resources: dict[str, dict[str, float]] = {}  # per process: cpu_s, rss_mib, ...
         self.interrupted = False
         self._node: Any = None
-        self._context: Any = None
-        self._executor: Any = None
+        self._watcher: Any = None  # needle_bringup.watcher_node.RunWatcher
 
     # ---- starting
 
@@ -417,40 +416,18 @@ class Orchestrator:
             self.procs[name] = self._spawn(name, argv)
 
     def _open_watcher(self) -> None:
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import PoseStamped
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
-        from sensor_msgs.msg import JointState
+        from needle_bringup.watcher_node import RunWatcher
 
-        self._context = Context()
-        rclpy.init(args=[], context=self._context, signal_handler_options=SignalHandlerOptions.NO)
-        node = Node(RUN_NODE_NAME, context=self._context, start_parameter_services=False)
-        self._node = node
-        # Raised when an end rule is first met, so the watch loop sees it at once.
-        self._end_guard = node.create_guard_condition(lambda: None)
-        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-        # Raw subscriptions: the watcher reads a header stamp and one field of three per-tick
-        # topics, so it parses those bytes instead of deserializing whole messages. With
-        # rclpy_zenoh the callbacks run on the transport thread (direct: no executor hand-off,
-        # and the watch loop is not woken per message; the state is guarded by self.lock);
-        # with the real rclpy they run in spin_once as usual.
-        subscribe = getattr(node, '_create_subscription_impl', None)
-        for msg_type, topic, callback in (
-            (PoseStamped, '/needle/tip_pose/ground_truth', self._on_truth),
-            (JointState, '/needle/joint_commands', self._on_command),
-            (DiagnosticArray, '/needle/controller/state', self._on_state),
-        ):
-            if subscribe is not None:
-                subscribe(msg_type, topic, callback, qos, raw=True, direct=True)
-            else:
-                node.create_subscription(msg_type, topic, callback, qos, raw=True)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(node)
+        self._watcher = RunWatcher(
+            RUN_NODE_NAME,
+            {
+                '/needle/tip_pose/ground_truth': self._on_truth,
+                '/needle/joint_commands': self._on_command,
+                '/needle/controller/state': self._on_state,
+            },
+        )
+        self._node = self._watcher.node
+        self._end_guard = self._watcher.end_guard
 
     @staticmethod
     def _cdr_header(data: bytes) -> tuple[str, int, int]:
@@ -555,7 +532,7 @@ class Orchestrator:
             self._end_met(before)
 
     def _spin(self, timeout_s: float = _POLL_S) -> None:
-        self._executor.spin_once(timeout_sec=timeout_s)
+        self._watcher.spin_once(timeout_s)
 
     def _check_processes(self, *, grace_s: float = 0.0) -> None:
         """Raise RunError when a process has exited. With grace_s, the run goes on for that
@@ -642,12 +619,9 @@ class Orchestrator:
         raise RunError(f'startup did not complete within {STARTUP_TIMEOUT_S} s: {missing}')
 
     def _call_start(self) -> None:
-        from std_srvs.srv import Trigger
-
-        client = self._node.create_client(Trigger, START_SERVICE)
-        if not client.wait_for_service(timeout_sec=START_CALL_TIMEOUT_S):
+        future = self._watcher.trigger_async(START_SERVICE, START_CALL_TIMEOUT_S)
+        if future is None:
             raise RunError(f'{START_SERVICE} did not become available')
-        future = client.call_async(Trigger.Request())
         deadline = time.monotonic() + START_CALL_TIMEOUT_S
         while not future.done():
             self._check_interrupt()
@@ -800,10 +774,9 @@ class Orchestrator:
         order += [n for n in self.procs if n not in order]
         for name in order:
             self._stop(self.procs[name])
-        if self._node is not None:
-            self._executor.shutdown()
-            self._node.destroy_node()
-            self._context.try_shutdown()
+        if self._watcher is not None:
+            self._watcher.close()
+            self._watcher = None
             self._node = None
         if self.recorder is not None:
             self._stop(self.recorder)

@@ -1,0 +1,76 @@
+"""The orchestrator's hidden node `_needle_run`: graph queries, the plant's start call, and raw
+subscriptions to the three per-tick topics `needle run` watches for its end rules.
+
+The only rclpy user in needle_bringup; `needle_bringup.run` drives it from its main loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+__all__ = ['RunWatcher']
+
+#: topic -> message type of what the watcher reads (raw bytes: a stamp and one field each)
+WATCHED = {
+    '/needle/tip_pose/ground_truth': PoseStamped,
+    '/needle/joint_commands': JointState,
+    '/needle/controller/state': DiagnosticArray,
+}
+
+
+class RunWatcher:
+    """A private context + node + executor, so `needle run` keeps its own signal handling.
+
+    Args:
+        name: node name (hidden: leading underscore).
+        callbacks: topic -> callback(data: bytes) for each topic of WATCHED.
+    """
+
+    def __init__(self, name: str, callbacks: dict[str, Callable[[bytes], None]]) -> None:
+        self.context = Context()
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node(name, context=self.context, start_parameter_services=False)
+        # Raised when an end rule is first met, so the watch loop sees it at once.
+        self.end_guard = self.node.create_guard_condition(lambda: None)
+        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+        # Raw subscriptions: the watcher reads a header stamp and one field of three per-tick
+        # topics, so it parses those bytes instead of deserializing whole messages. With
+        # rclpy_zenoh the callbacks run on the transport thread (direct: no executor hand-off,
+        # and the watch loop is not woken per message; the caller guards its state with a
+        # lock); with the real rclpy they run in spin_once as usual.
+        subscribe = getattr(self.node, '_create_subscription_impl', None)
+        for topic, callback in callbacks.items():
+            msg_type = WATCHED[topic]
+            if subscribe is not None:
+                subscribe(msg_type, topic, callback, qos, raw=True, direct=True)
+            else:
+                self.node.create_subscription(msg_type, topic, callback, qos, raw=True)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_once(self, timeout_s: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def trigger_async(self, service: str, timeout_s: float) -> Any | None:
+        """Call a std_srvs/Trigger service; the future, or None when it is not offered."""
+        client = self.node.create_client(Trigger, service)
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            return None
+        return client.call_async(Trigger.Request())
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
