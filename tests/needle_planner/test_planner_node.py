@@ -104,7 +104,14 @@ def test_moving_target_follows_sim_time(spawn, ros_env, wait_line, ctx):
     )
     try:
         _spin_until(executor, lambda: node.count_subscribers('/clock') >= 1)
-        _spin_until(executor, lambda: len(targets) >= 1)  # the one at start, t = 0
+        assert not targets  # with sim time the plan waits for simulated time to start
+
+        def first_clock() -> bool:
+            clock.publish(Clock())  # t = 0
+            executor.spin_once(timeout_sec=0.05)
+            return len(targets) >= 1
+
+        _spin_until(executor, first_clock)  # the one at start, t = 0
         # sim time 8 s .. 10 s in 50 ms steps: the 0.5 s sim-time timer re-publishes
         for k in range(41):
             msg = Clock()

@@ -3,13 +3,13 @@
 Order of events:
 1. load the scenario, apply --seed / --rate, validate every node's parameters and the
    cross-node rules; on any error print it and exit 2 before anything starts;
-2. start a Zenoh router if none answers on the configured endpoint (rclpy_zenoh only;
+2. start a Zenoh router if none answers on the configured endpoint (the drop-in runtime only;
    ZENOH_CONFIG_OVERRIDE / ROS_DOMAIN_ID are honoured through the environment);
 3. `ros2 bag record -s mcap -a --use-sim-time -o BAG`; once it has created BAG, the report
    folder (params.yaml, scenario.yaml, logs/) is moved to BAG/report/;
 4. every node of the scenario as `python -m <package>.<node> --ros-args --params-file
-   BAG/report/params.yaml -p use_sim_time:=true`, output to BAG/report/logs/<node>.log; the
-   plant is told autostart: false;
+   <a copy of BAG/report/params.yaml> -p use_sim_time:=true`, output to
+   BAG/report/logs/<node>.log; the plant is told autostart: false;
 5. a hidden in-process node `_needle_run` waits until every node is in the graph, the
    recorder subscribes to every topic they publish and /needle_plant/start is offered, then
    calls it, and watches ground truth, commands and the controller state for the end rule;
@@ -255,7 +255,9 @@ def _ros2_command() -> list[str]:
     found = shutil.which('ros2')
     if found:
         return [found]
-    return [sys.executable, '-m', 'rclpy_zenoh.ros2cli.main']
+    from needle_bringup.watcher_node import ROS2CLI_MODULE
+
+    return [sys.executable, '-m', ROS2CLI_MODULE]
 
 
 def _child_env() -> dict[str, str]:
@@ -341,14 +343,17 @@ class Orchestrator:
         return _Proc(name, popen, log_path, log)
 
     def _ensure_router(self) -> None:
-        try:
-            from rclpy_zenoh.session import config_endpoints, router_answers, session_config
-        except ImportError:
+        from needle_bringup.watcher_node import router_check
+
+        check = router_check()
+        if check is None:
             return  # real ROS 2: the user runs rmw_zenohd (or uses another middleware)
+        router_answers, endpoints = check
         if router_answers(1.0):
             return
-        endpoints = config_endpoints(session_config(), 'connect/endpoints')
-        argv = [sys.executable, '-m', 'rclpy_zenoh.router']
+        from needle_bringup.watcher_node import ROUTER_MODULE
+
+        argv = [sys.executable, '-m', ROUTER_MODULE]
         for endpoint in endpoints:
             argv += ['--listen', endpoint]
         self.console.print(f'starting a Zenoh router on {", ".join(endpoints)}')

@@ -74,3 +74,19 @@ class RunWatcher:
         self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
+
+
+def router_check() -> tuple[Callable[[float], bool], list[str]] | None:
+    """With rclpy_zenoh: (router_answers(timeout_s), the configured connect endpoints), so
+    `needle run` can start a router where none answers; None with a real ROS 2 (the user runs
+    rmw_zenohd, or another middleware needs none)."""
+    try:
+        from rclpy_zenoh.session import config_endpoints, router_answers, session_config
+    except ImportError:
+        return None
+    return router_answers, config_endpoints(session_config(), 'connect/endpoints')
+
+
+#: `python -m` targets of rclpy_zenoh's router and ros2 CLI (where no ros2 script is found)
+ROUTER_MODULE = 'rclpy_zenoh.router'
+ROS2CLI_MODULE = 'rclpy_zenoh.ros2cli.main'

@@ -23,6 +23,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
 from visualization_msgs.msg import Marker, MarkerArray
 
 TISSUE_FRAME = 'tissue'
@@ -99,6 +100,29 @@ class PlannerNode(Node):
         self._path_pub = self.create_publisher(Path, '/needle/desired_path', LATCHED_QOS)
         self._target_pub = self.create_publisher(PointStamped, '/needle/target', LATCHED_QOS)
         self._obstacles_pub = self.create_publisher(MarkerArray, '/needle/obstacles', LATCHED_QOS)
+        self._clock_sub = None
+        if self.get_parameter('use_sim_time').value:
+            # With sim time the plan goes out when simulated time starts (the first /clock):
+            # by then every subscriber, the bag recorder included, is matched, so a latched
+            # message does not depend on the late-joiner history fetch racing the publication.
+            self._clock_sub = self.create_subscription(
+                ClockMsg, '/clock', self._on_first_clock, QoSProfile(depth=1)
+            )
+            self.get_logger().info(
+                f'plan ready ({len(self.plan.samples)} path samples): published when simulated '
+                'time starts (the first /clock)'
+            )
+        else:
+            self._publish_plan()
+
+    def _on_first_clock(self, _msg) -> None:
+        if self._clock_sub is None:
+            return
+        self.destroy_subscription(self._clock_sub)
+        self._clock_sub = None
+        self._publish_plan()
+
+    def _publish_plan(self) -> None:
         if self.plan.path is not None:
             self._path_pub.publish(path_msg(self.plan))
         self._obstacles_pub.publish(obstacles_msg(self.plan))
