@@ -106,7 +106,7 @@ STOP_TIMEOUT_S = 10.0
 KILL_TIMEOUT_S = 5.0
 LOG_TAIL_LINES = 15
 DEATH_MARGIN_S = 1.0
-SETTLE_S = 0.5
+SETTLE_S = 1.0
 STALL_S = 15.0  # lockstep: no new tick for this long (wall) ends the run as a failure
 RECORDER_NAME = 'recorder'  # process names in logs and reports
 ROUTER_NAME = 'router'
@@ -719,7 +719,8 @@ class Orchestrator:
             self._wait_ready()
             # The graph shows a subscription (liveliness token) a moment before every
             # publisher's session has its declaration: without this pause the first message
-            # of a topic can miss the recorder.
+            # of a topic can miss the recorder (0.5 s was not always enough on a loaded
+            # 2-core host: 1 of 121 first probe poses lost in one CI run).
             time.sleep(SETTLE_S)
             self._call_start()
             self.end_reason = self._watch()
