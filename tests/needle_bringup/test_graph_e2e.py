@@ -67,15 +67,10 @@ def mcap_counts(bag: Path) -> dict[str, int]:
     return counts
 
 
-def stamped_payloads(bag: Path, topic: str) -> dict[int, list[bytes]]:
-    """header stamp [ns] -> the payloads recorded with it (rosbags)."""
-    out: dict[int, list[bytes]] = {}
+def anyreader_payloads(bag: Path, topic: str) -> list[bytes]:
     with AnyReader([bag]) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
-        for conn, _t, raw in reader.messages(connections=conns):
-            stamp = reader.deserialize(raw, conn.msgtype).header.stamp
-            out.setdefault(stamp.sec * 10**9 + stamp.nanosec, []).append(bytes(raw))
-    return out
+        return [bytes(raw) for _c, _t, raw in reader.messages(connections=conns)]
 
 
 def graph_env(zenoh_router, domain: int) -> dict[str, str]:
@@ -109,9 +104,6 @@ def test_fallahi_run_records_every_topic_with_the_expected_counts(fallahi_runs) 
     ticks = len(analyze_bag(bag).t_s)
     assert 590 <= ticks <= 610  # 12 mm at 2 mm/s, 10 ms ticks (+ the ticks the stage needs)
     # per tick: the plant's state, the tracker's estimate, the controller's command and state
-    # A lockstep re-send (plant log: 're-publishing') repeats a tick's messages unchanged; the
-    # bag then holds duplicates of that stamp, never a second, different message.
-    resends = (bag / 'report' / 'logs' / 'needle_plant.log').read_text().count('re-publishing')
     for topic in (
         '/needle/joint_states',
         '/needle/tip_pose/ground_truth',
@@ -120,15 +112,10 @@ def test_fallahi_run_records_every_topic_with_the_expected_counts(fallahi_runs) 
         '/needle/controller/state',
         '/needle/tracker/status',
     ):
-        by_stamp = stamped_payloads(bag, topic)
-        assert sorted(by_stamp) == [k * 10_000_000 for k in range(ticks)], topic
-        assert all(len(set(p)) == 1 for p in by_stamp.values()), topic  # duplicates identical
-        extra = counts[topic] - ticks
-        assert extra == 0 or (resends and extra <= resends), (topic, counts[topic], ticks)
+        assert counts[topic] == ticks, (topic, counts[topic], ticks)
     frames = (ticks + 4) // 5  # a frame every 5th tick (20 Hz images, 100 Hz control)
-    for topic in ('/ultrasound/image', '/ultrasound/probe_pose'):
-        assert sorted(stamped_payloads(bag, topic)) == [k * 50_000_000 for k in range(frames)]
-        assert frames <= counts[topic] <= frames + resends, (topic, counts[topic], frames)
+    assert counts['/ultrasound/image'] == frames
+    assert counts['/ultrasound/probe_pose'] == frames
     assert counts['/needle/tracker/debug_image'] == frames
     assert counts['/needle/desired_path'] == 1
     assert counts['/needle/obstacles'] == 1
@@ -158,12 +145,10 @@ def test_fallahi_run_accuracy_is_in_the_expected_range(fallahi_runs) -> None:
 
 def test_two_lockstep_runs_give_byte_identical_commands(fallahi_runs) -> None:
     (bag_a, _), (bag_b, _) = fallahi_runs
-    # per stamp (a lockstep re-send may repeat a command unchanged in one of the runs)
-    a = stamped_payloads(bag_a, '/needle/joint_commands')
-    b = stamped_payloads(bag_b, '/needle/joint_commands')
+    a = anyreader_payloads(bag_a, '/needle/joint_commands')
+    b = anyreader_payloads(bag_b, '/needle/joint_commands')
     assert len(a) > 500
-    assert {t: set(p) for t, p in a.items()} == {t: set(p) for t, p in b.items()}
-    assert all(len(set(p)) == 1 for p in a.values())
+    assert a == b
 
 
 def test_graph_run_equals_the_in_process_run_of_the_same_scenario(fallahi_runs) -> None:

@@ -20,10 +20,6 @@ if TYPE_CHECKING:
 __all__ = ['Publisher']
 
 
-#: longest wait of a first publish for the routes to subscribers the graph already shows
-FIRST_PUBLISH_ROUTE_WAIT_S = 1.0
-
-
 class Publisher(ep.Endpoint):
     """Publishes messages of `msg_type` on `topic` (create it with Node.create_publisher).
 
@@ -64,7 +60,6 @@ class Publisher(ep.Endpoint):
         else:
             self._zenoh_entity = self._session.declare_publisher(self._keyexpr, **kwargs)
         self._put = self._zenoh_entity.put
-        self._first_publish = True
         self._declare_token()
 
     @property
@@ -99,24 +94,7 @@ class Publisher(ep.Endpoint):
             from rclpy.exceptions import InvalidHandle
 
             raise InvalidHandle('cannot use a destroyed publisher')
-        if self._first_publish:
-            self._first_publish = False
-            self._await_routes()
         put(data, attachment=wire.pack_attachment(next(self._seq), time.time_ns(), self._gid))
-
-    def _await_routes(self) -> None:
-        """Before the first sample: when the graph already shows subscriptions but this session
-        has no route to any yet (their declarations are still propagating through the router),
-        wait for one, at most FIRST_PUBLISH_ROUTE_WAIT_S. Otherwise that first sample reaches
-        nobody, although every subscriber was in the graph when it was published."""
-        status = getattr(self._zenoh_entity, 'matching_status', None)
-        if status is None or self.get_subscription_count() == 0:
-            return  # advanced publishers have no matching status; nobody to wait for
-        deadline = time.monotonic() + FIRST_PUBLISH_ROUTE_WAIT_S
-        while not self._zenoh_entity.matching_status.matching:
-            if time.monotonic() > deadline:
-                return
-            time.sleep(0.002)
 
     def get_subscription_count(self) -> int:
         """Number of subscriptions on this topic in the graph."""
