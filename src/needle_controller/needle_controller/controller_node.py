@@ -25,6 +25,7 @@ from needle_controller.errors import ControllerConfigError, NeedleControllerErro
 from needle_controller.params import PARAMETERS
 from needle_controller.registry import CONTROLLERS
 from needle_controller.switching import ControllerCore
+from needle_planner.plan import path_from_samples  # loaded at start, not at tick 0
 from needle_plant.kinematics import rotation_from_quaternion
 from needle_plant.ticks import TickError, ns_to_s, ns_to_stamp, period_ns, stamp_to_ns, tick_index
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -258,8 +259,6 @@ class ControllerNode(Node):
         stamps = np.array([_stamp_ns(ps.header) for ps in msg.poses], dtype=np.int64)
         stamps_s = None if not np.any(stamps) else stamps * 1e-9
         try:
-            from needle_planner.plan import path_from_samples  # planner room, per the contract
-
             path = path_from_samples(points, stamps_s)
         except (ImportError, ValueError) as err:
             self.get_logger().error(f'cannot rebuild the desired path ({n} poses): {err}')
