@@ -33,6 +33,7 @@ from rich.table import Table
 from needle_bringup.errors import NeedleBringupError
 from needle_bringup.metrics import InsertionMetrics, insertion_metrics
 from needle_bringup.simulate import desired_at
+from needle_plant.ticks import stamp_to_ns
 
 __all__ = [
     'REPORT_DIR',
@@ -145,7 +146,7 @@ def state_from_values(values: list[tuple[str, str]]) -> tuple[dict[str, float], 
 
 
 def _stamp_ns(header: Any) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return stamp_to_ns(header.stamp.sec, header.stamp.nanosec)
 
 
 def _xyz(p: Any) -> NDArray[np.float64]:
