@@ -16,6 +16,8 @@ packages). Each test directory keeps its helper scripts in its own ``fixtures/``
   requesting test module.
 - ``read_line(proc, timeout_s=10.0)``: the next stdout line of a ``spawn``-ed process
   (stripped), failing the test on timeout or EOF.
+- ``ros2(env, *args, timeout=60.0)``: run the ``ros2`` CLI (bounded), output captured as text;
+  ``ros2.command`` is the argv prefix, for CLI verbs a test ``spawn``-s (echo, hz).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import contextlib
 import itertools
 import os
 import queue
+import shutil
 import socket
 import subprocess
 import sys
@@ -39,6 +42,7 @@ import pytest
 ROUTER_START_TIMEOUT_S = 15.0
 PROCESS_KILL_TIMEOUT_S = 5.0
 WAIT_LINE_S = 10.0
+CLI_TIMEOUT_S = 60.0
 
 # Domain ids unique within one pytest run; runs do not share routers, so runs cannot clash.
 _domain_ids = itertools.count(1)
@@ -230,3 +234,33 @@ def ctx(ros_env: dict[str, str]) -> Iterator[Any]:
     rclpy.init(context=context, args=[])
     yield context
     context.try_shutdown()
+
+
+def ros2_command() -> list[str]:
+    """The argv prefix of the ``ros2`` CLI: this venv's console script, else the one on PATH
+    (a sourced ROS 2), else the drop-in's module."""
+    exe = Path(sys.executable).with_name('ros2')
+    if exe.exists():
+        return [str(exe)]
+    found = shutil.which('ros2')
+    return [found] if found else [sys.executable, '-m', 'rclpy_zenoh.ros2cli.main']
+
+
+class Ros2Cli:
+    """``ros2(env, *args, timeout=...)``: one bounded run of the ``ros2`` CLI."""
+
+    def __init__(self) -> None:
+        self.command = ros2_command()
+
+    def __call__(
+        self, env: dict[str, str], *args: str, timeout: float = CLI_TIMEOUT_S
+    ) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [*self.command, *args], env=env, capture_output=True, text=True, timeout=timeout
+        )
+
+
+@pytest.fixture
+def ros2() -> Ros2Cli:
+    """Return the ``ros2`` CLI runner (see :class:`Ros2Cli`)."""
+    return Ros2Cli()

@@ -13,7 +13,6 @@ from needle_bringup.analysis import analyze_bag
 
 HERE = Path(__file__).resolve().parent
 NEEDLE = str(Path(sys.executable).with_name('needle'))
-ROS2 = str(Path(sys.executable).with_name('ros2'))
 
 
 def _env(zenoh_router, domain: int) -> dict[str, str]:
@@ -26,11 +25,7 @@ def _env(zenoh_router, domain: int) -> dict[str, str]:
     return env
 
 
-def _ros2(env, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run([ROS2, *args], env=env, capture_output=True, text=True, timeout=timeout)
-
-
-def test_graph_switches_to_the_plugin_law(tmp_path, zenoh_router) -> None:
+def test_graph_switches_to_the_plugin_law(tmp_path, zenoh_router, ros2) -> None:
     env = _env(zenoh_router, 219)
     bag = tmp_path / 'plugin'
     run = subprocess.Popen(
@@ -51,7 +46,7 @@ def test_graph_switches_to_the_plugin_law(tmp_path, zenoh_router) -> None:
     )
     try:
         # with the type given, echo waits for the first message (the graph is still starting)
-        echo = _ros2(
+        echo = ros2(
             env,
             'topic',
             'echo',
@@ -61,7 +56,7 @@ def test_graph_switches_to_the_plugin_law(tmp_path, zenoh_router) -> None:
             timeout=120.0,
         )
         assert 'fallahi_pwm_smc' in echo.stdout, echo.stdout + echo.stderr
-        switched = _ros2(env, 'param', 'set', '/needle_controller', 'controller_type', 'pd_spin')
+        switched = ros2(env, 'param', 'set', '/needle_controller', 'controller_type', 'pd_spin')
         assert switched.stdout == 'Set parameter successful\n', switched.stderr
         output = run.communicate(timeout=240.0)[0]
     finally:

@@ -10,7 +10,6 @@ re-sends a tick when its command was lost), never compute a second one:
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -18,7 +17,6 @@ from pathlib import Path
 import pytest
 
 FEEDER = str(Path(__file__).resolve().parent / 'fixtures' / 'controller_feeder.py')
-CLI_TIMEOUT_S = 20.0
 DT_NS = 10_000_000
 
 
@@ -27,13 +25,6 @@ def controller(spawn, env, *params: str):
     if params:
         args += ['--ros-args'] + [a for p in params for a in ('-p', p)]
     return spawn(args, env=env)
-
-
-def ros2(env, *args: str) -> subprocess.CompletedProcess:
-    exe = Path(sys.executable).with_name('ros2')
-    return subprocess.run(
-        [str(exe), *args], env=env, capture_output=True, text=True, timeout=CLI_TIMEOUT_S
-    )
 
 
 def lines_until(proc, read_line, stop: str, timeout_s: float = 30.0) -> list[str]:
@@ -83,7 +74,7 @@ def test_one_command_per_tick_with_the_matching_stamp(ros_env, spawn, read_line)
 
 
 def test_param_set_switches_the_law_and_an_unknown_name_is_refused(
-    ros_env, spawn, read_line
+    ros_env, spawn, read_line, ros2
 ) -> None:
     node = controller(spawn, ros_env)
     feeder = spawn([FEEDER, '--ticks', '100000', '--pace-s', '0.02'], env=ros_env)
@@ -168,7 +159,7 @@ def test_bad_messages_are_skipped_and_counted(ros_env, spawn, read_line) -> None
     assert "names ['rotation', 'insertion'], expected ['insertion', 'rotation']" in err
 
 
-def test_rucker_without_orientation_is_refused_at_run_time(ros_env, spawn, read_line) -> None:
+def test_rucker_without_orientation_is_refused_at_run_time(ros_env, spawn, read_line, ros2) -> None:
     controller(spawn, ros_env)
     feeder = spawn([FEEDER, '--ticks', '30', '--no-orientation', '--pace-s', '0.02'], env=ros_env)
     assert read_line(feeder, 30.0) == 'READY'

@@ -3,7 +3,6 @@ selected by controller_type at start, and switched to (and from) with `ros2 para
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -11,14 +10,6 @@ from pathlib import Path
 import pytest
 
 FEEDER = str(Path(__file__).resolve().parent / 'fixtures' / 'controller_feeder.py')
-CLI_TIMEOUT_S = 30.0
-
-
-def ros2(env, *args: str) -> subprocess.CompletedProcess:
-    exe = Path(sys.executable).with_name('ros2')
-    return subprocess.run(
-        [str(exe), *args], env=env, capture_output=True, text=True, timeout=CLI_TIMEOUT_S
-    )
 
 
 def next_state(proc, read_line, timeout_s: float = 120.0) -> list[str]:
@@ -39,7 +30,7 @@ def state_with(proc, read_line, law: str, limit: int = 500) -> list[str]:
     pytest.fail(f'no state of {law} within {limit} ticks')
 
 
-def test_plugin_law_selected_at_start_and_switched_by_param_set(ros_env, spawn, read_line):
+def test_plugin_law_selected_at_start_and_switched_by_param_set(ros_env, spawn, read_line, ros2):
     node = spawn(
         [
             sys.executable,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -91,32 +90,24 @@ def test_image_trigger_computes_one_tick_per_image(ros_env, spawn):
     assert tracker.poll() is None
 
 
-def _ros2(env, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [str(Path(sys.executable).with_name('ros2')), *args],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120.0,
-    )
-
-
-def test_descriptors_show_read_only_and_ranges_and_rclpy_refuses_read_only_sets(ros_env, spawn):
+def test_descriptors_show_read_only_and_ranges_and_rclpy_refuses_read_only_sets(
+    ros_env, spawn, ros2
+):
     """`ros2 param describe` shows what the parameter table says (declare_parameters)."""
     spawn([sys.executable, '-m', 'needle_tracker.tracker_node', *ARGS], env=ros_env)
     deadline = time.monotonic() + 120.0
     while True:  # the node's parameter services appear once it is built
-        described = _ros2(ros_env, 'param', 'describe', '/needle_tracker', 'em_rate_hz')
+        described = ros2(ros_env, 'param', 'describe', '/needle_tracker', 'em_rate_hz')
         if described.returncode == 0 or time.monotonic() > deadline:
             break
     assert described.returncode == 0, described.stderr
     assert 'Read only: true' in described.stdout
     assert 'Min value: 0.0' in described.stdout and 'Max value: 10000.0' in described.stdout
-    tunable = _ros2(ros_env, 'param', 'describe', '/needle_tracker', 'debug_image')
+    tunable = ros2(ros_env, 'param', 'describe', '/needle_tracker', 'debug_image')
     assert 'Read only' not in tunable.stdout, tunable.stdout
-    refused = _ros2(ros_env, 'param', 'set', '/needle_tracker', 'em_rate_hz', '40.0')
+    refused = ros2(ros_env, 'param', 'set', '/needle_tracker', 'em_rate_hz', '40.0')
     assert refused.stderr.strip() == (
         'Setting parameter failed: Trying to set a read-only parameter: em_rate_hz.'
     )
-    accepted = _ros2(ros_env, 'param', 'set', '/needle_tracker', 'debug_image', 'false')
+    accepted = ros2(ros_env, 'param', 'set', '/needle_tracker', 'debug_image', 'false')
     assert accepted.stdout.strip() == 'Set parameter successful', accepted.stderr

@@ -5,24 +5,10 @@ The expected text is ros2cli's (ros2action, ros2lifecycle, ros2param verbs of Ja
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
-
-CLI_TIMEOUT_S = 30.0
 
 ACTION = '/cli/fibonacci'
 FIB = 'example_interfaces/action/Fibonacci'
-
-
-def ros2(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    """Run the ``ros2`` console script (bounded) and capture its output."""
-    exe = Path(sys.executable).with_name('ros2')
-    return subprocess.run(
-        [str(exe), *args], env=env, capture_output=True, text=True, timeout=CLI_TIMEOUT_S
-    )
 
 
 @pytest.fixture
@@ -33,7 +19,7 @@ def nodes(ros_env, spawn, fixture_script, read_line):
     return ros_env
 
 
-def test_action_list_info_type(nodes):
+def test_action_list_info_type(nodes, ros2):
     listed = ros2(nodes, 'action', 'list', '-t')
     assert (listed.returncode, listed.stdout) == (0, f'{ACTION} [{FIB}]\n'), listed.stderr
     assert ros2(nodes, 'action', 'list', '-c').stdout == '1\n'
@@ -47,7 +33,7 @@ def test_action_list_info_type(nodes):
     assert f'  Action Servers:\n    {ACTION}: {FIB}\n' in node_info
 
 
-def test_action_send_goal_with_feedback_and_rejection(nodes):
+def test_action_send_goal_with_feedback_and_rejection(nodes, ros2):
     sent = ros2(nodes, 'action', 'send_goal', '-f', ACTION, FIB, '{order: 5}')
     assert sent.returncode == 0, sent.stderr
     out = sent.stdout
@@ -64,7 +50,7 @@ def test_action_send_goal_with_feedback_and_rejection(nodes):
     assert (bad.returncode, bad.stderr) == (1, 'The passed action type is invalid\n')
 
 
-def test_param_describe(nodes):
+def test_param_describe(nodes, ros2):
     described = ros2(nodes, 'param', 'describe', '/cli_fib', 'order_limit', 'use_sim_time')
     assert described.returncode == 0, described.stderr
     assert described.stdout == (
@@ -82,7 +68,7 @@ def test_param_describe(nodes):
     )
 
 
-def test_lifecycle_nodes_get_list_set(nodes):
+def test_lifecycle_nodes_get_list_set(nodes, ros2):
     assert ros2(nodes, 'lifecycle', 'nodes').stdout == '/cli_managed\n'
     assert ros2(nodes, 'lifecycle', 'get', '/cli_managed').stdout == 'unconfigured [1]\n'
     listed = ros2(nodes, 'lifecycle', 'list', 'cli_managed')

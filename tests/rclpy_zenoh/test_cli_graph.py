@@ -3,23 +3,9 @@ against the cli_talker fixture, layouts compared with ros2cli's."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
-
-CLI_TIMEOUT_S = 20.0
-
-
-def ros2(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    """Run the ``ros2`` console script (bounded) and capture its output."""
-    exe = Path(sys.executable).with_name('ros2')
-    cmd = [str(exe)] if exe.exists() else [sys.executable, '-m', 'rclpy_zenoh.ros2cli.main']
-    return subprocess.run(
-        [*cmd, *args], env=env, capture_output=True, text=True, timeout=CLI_TIMEOUT_S
-    )
 
 
 @pytest.fixture
@@ -30,7 +16,7 @@ def talker(ros_env, spawn, fixture_script, read_line):
     return proc
 
 
-def test_topic_list_and_info(ros_env, talker):
+def test_topic_list_and_info(ros_env, talker, ros2):
     plain = ros2(ros_env, 'topic', 'list')
     assert plain.returncode == 0, plain.stderr
     assert plain.stdout.splitlines() == ['/cli/chatter', '/cli/in', '/parameter_events', '/rosout']
@@ -57,9 +43,9 @@ def test_topic_list_and_info(ros_env, talker):
     assert unknown.stderr == "Unknown topic '/nope'\n"
 
 
-def test_node_list_info_and_hidden(ros_env, talker, spawn):
+def test_node_list_info_and_hidden(ros_env, talker, spawn, ros2):
     # A long-running CLI verb: its hidden helper node and its endpoints must not be listed.
-    echo = spawn([*_ros2_cmd(), 'topic', 'echo', '/hidden/only', 'std_msgs/msg/String'],
+    echo = spawn([*ros2.command, 'topic', 'echo', '/hidden/only', 'std_msgs/msg/String'],
                  env=ros_env)  # fmt: skip
     echo_node = f'/_ros2cli_{echo.pid}'
     deadline = time.monotonic() + 15.0  # the echo process starts up meanwhile
@@ -89,7 +75,7 @@ def test_node_list_info_and_hidden(ros_env, talker, spawn):
     assert (missing.returncode, missing.stderr) == (1, "Unable to find node '/ghost'\n")
 
 
-def test_service_list(ros_env, talker):
+def test_service_list(ros_env, talker, ros2):
     typed = ros2(ros_env, 'service', 'list', '-t')
     assert typed.returncode == 0, typed.stderr
     lines = typed.stdout.splitlines()
@@ -104,13 +90,8 @@ def test_service_list(ros_env, talker):
     assert ros2(ros_env, 'service', 'list').stdout.splitlines()[0] == '/cli/set_flag'
 
 
-def test_argparse_errors_exit_2(ros_env):
+def test_argparse_errors_exit_2(ros_env, ros2):
     bad = ros2(ros_env, 'topic', 'hz')
     assert bad.returncode == 2
     assert 'the following arguments are required: topic_name' in bad.stderr
     assert 'Traceback' not in bad.stderr
-
-
-def _ros2_cmd() -> list[str]:
-    exe = Path(sys.executable).with_name('ros2')
-    return [str(exe)] if exe.exists() else [sys.executable, '-m', 'rclpy_zenoh.ros2cli.main']

@@ -2,23 +2,8 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 import yaml
-
-CLI_TIMEOUT_S = 20.0
-
-
-def ros2(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    """Run the ``ros2`` console script (bounded) and capture its output."""
-    exe = Path(sys.executable).with_name('ros2')
-    cmd = [str(exe)] if exe.exists() else [sys.executable, '-m', 'rclpy_zenoh.ros2cli.main']
-    return subprocess.run(
-        [*cmd, *args], env=env, capture_output=True, text=True, timeout=CLI_TIMEOUT_S
-    )
 
 
 @pytest.fixture
@@ -32,7 +17,7 @@ def talker(ros_env, spawn, fixture_script, read_line):
 NAMES = ['gain', 'label', 'limits.max_speed_mps', 'start_type_description_service', 'use_sim_time']
 
 
-def test_param_list_get(ros_env, talker):
+def test_param_list_get(ros_env, talker, ros2):
     one = ros2(ros_env, 'param', 'list', '/cli_talker')
     assert one.returncode == 0, one.stderr
     assert one.stdout.splitlines() == [f'  {n}' for n in NAMES]
@@ -52,7 +37,7 @@ def test_param_list_get(ros_env, talker):
     assert (ghost.returncode, ghost.stderr) == (1, 'Node not found\n')
 
 
-def test_param_set_and_dump(ros_env, talker):
+def test_param_set_and_dump(ros_env, talker, ros2):
     ok = ros2(ros_env, 'param', 'set', '/cli_talker', 'gain', '2.5')
     assert (ok.returncode, ok.stdout) == (0, 'Set parameter successful\n')
     refused = ros2(ros_env, 'param', 'set', '/cli_talker', 'gain', '-1.0')
@@ -76,7 +61,7 @@ def test_param_set_and_dump(ros_env, talker):
     }
 
 
-def test_service_call(ros_env, talker):
+def test_service_call(ros_env, talker, ros2):
     call = ros2(ros_env, 'service', 'call', '/cli/set_flag', 'std_srvs/srv/SetBool', '{data: true}')
     assert call.returncode == 0, call.stderr
     assert call.stdout == (

@@ -4,28 +4,11 @@ from __future__ import annotations
 
 import re
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 
-CLI_TIMEOUT_S = 20.0
 HZ_TOLERANCE = 0.02
-
-
-def ros2_cmd() -> list[str]:
-    """The ``ros2`` console script of this venv (or the module)."""
-    exe = Path(sys.executable).with_name('ros2')
-    return [str(exe)] if exe.exists() else [sys.executable, '-m', 'rclpy_zenoh.ros2cli.main']
-
-
-def ros2(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    """Run ``ros2`` (bounded) and capture its output."""
-    return subprocess.run(
-        [*ros2_cmd(), *args], env=env, capture_output=True, text=True, timeout=CLI_TIMEOUT_S
-    )
 
 
 @pytest.fixture
@@ -36,7 +19,7 @@ def talker(ros_env, spawn, fixture_script, read_line):
     return proc
 
 
-def test_echo_once_yaml_field_csv(ros_env, talker):
+def test_echo_once_yaml_field_csv(ros_env, talker, ros2):
     once = ros2(ros_env, 'topic', 'echo', '/cli/chatter', '--once')
     assert once.returncode == 0, once.stderr
     assert re.fullmatch(r'data: tick \d+\n---\n', once.stdout), once.stdout
@@ -51,7 +34,7 @@ def test_echo_once_yaml_field_csv(ros_env, talker):
     assert (bad_field.returncode, bad_field.stderr) == (1, "Invalid field value 'nope'\n")
 
 
-def test_echo_errors(ros_env, talker):
+def test_echo_errors(ros_env, talker, ros2):
     unknown = ros2(ros_env, 'topic', 'echo', '/nope')
     assert unknown.returncode == 1
     assert unknown.stderr == (
@@ -62,15 +45,15 @@ def test_echo_errors(ros_env, talker):
     assert (bad_type.returncode, bad_type.stderr) == (1, 'The passed message type is invalid\n')
 
 
-def test_echo_ctrl_c_is_quiet(ros_env, talker, spawn, read_line):
-    proc = spawn([*ros2_cmd(), 'topic', 'echo', '/cli/chatter'], env=ros_env)
+def test_echo_ctrl_c_is_quiet(ros_env, talker, spawn, read_line, ros2):
+    proc = spawn([*ros2.command, 'topic', 'echo', '/cli/chatter'], env=ros_env)
     assert read_line(proc, 15.0).startswith('data: tick ')
     proc.send_signal(signal.SIGINT)
     assert proc.wait(10) == signal.SIGINT  # ros2cli: Ctrl-C exits 2, no traceback
     assert 'Traceback' not in proc.stderr.read()
 
 
-def test_pub_once_reaches_listener(ros_env, talker, read_line):
+def test_pub_once_reaches_listener(ros_env, talker, read_line, ros2):
     pub = ros2(ros_env, 'topic', 'pub', '-1', '/cli/in', 'std_msgs/msg/String', '{data: hello}')
     assert pub.returncode == 0, pub.stderr
     assert pub.stdout == (
@@ -84,7 +67,7 @@ def test_pub_once_reaches_listener(ros_env, talker, read_line):
     assert [read_line(talker, 10.0) for _ in range(3)] == ['HEARD x'] * 3
 
 
-def test_pub_bad_input(ros_env):
+def test_pub_bad_input(ros_env, ros2):
     bad_yaml = ros2(ros_env, 'topic', 'pub', '-1', '/x', 'std_msgs/msg/String', '{data: [')
     assert bad_yaml.returncode == 1
     assert bad_yaml.stderr.startswith('the passed value needs to be a dictionary in YAML format')
@@ -96,8 +79,8 @@ def test_pub_bad_input(ros_env):
         assert 'Traceback' not in proc.stderr
 
 
-def test_hz_100hz_within_tolerance(ros_env, talker, spawn, read_line):
-    proc = spawn([*ros2_cmd(), 'topic', 'hz', '/cli/chatter'], env=ros_env)
+def test_hz_100hz_within_tolerance(ros_env, talker, spawn, read_line, ros2):
+    proc = spawn([*ros2.command, 'topic', 'hz', '/cli/chatter'], env=ros_env)
     rates = []
     deadline = time.monotonic() + 15.0
     while len(rates) < 3 and time.monotonic() < deadline:
