@@ -28,7 +28,6 @@ from needle_bringup.scenario import load_scenario
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE / 'scenarios'
 NEEDLE = str(Path(sys.executable).with_name('needle'))
-ROS2 = str(Path(sys.executable).with_name('ros2'))
 RUN_TIMEOUT_S = 240.0
 
 
@@ -143,6 +142,11 @@ def test_fallahi_run_records_every_topic_with_the_expected_counts(fallahi_runs) 
         stamps = sorted(stamped_payloads(bag, topic))
         assert stamps == [k * 50_000_000 for k in range(frames)], topic
         assert counts[topic] == frames, (topic, counts[topic])
+    # zstd chunk compression (needle run's default)
+    for mcap_file in bag.glob('*.mcap'):
+        with mcap_file.open('rb') as f:
+            chunks = make_reader(f).get_summary().chunk_indexes
+        assert chunks and {c.compression for c in chunks} == {'zstd'}
     assert counts['/needle/desired_path'] == 1
     assert counts['/needle/obstacles'] == 1
     # /clock: every tick once, after the plant's pre-roll clocks (1 ns) before the start
@@ -229,11 +233,7 @@ def _pids_of(module: str, domain: int) -> list[int]:
     return pids
 
 
-def _ros2(env, *args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
-    return subprocess.run([ROS2, *args], env=env, capture_output=True, text=True, timeout=timeout)
-
-
-def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_router) -> None:
+def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_router, ros2) -> None:
     """Realtime run: ros2 topic list/echo/hz on the live graph, a controller switch through
     ros2 param set, then SIGKILL of the tracker: the watchdog stops the insertion and
     `needle run` reports the dead node, exits non-zero and leaves a readable bag."""
@@ -258,7 +258,7 @@ def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_route
     )
     try:
         # with the type given, echo waits for the first message (the graph is still starting)
-        echo = _ros2(
+        echo = ros2(
             env,
             'topic',
             'echo',
@@ -269,11 +269,11 @@ def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_route
         )
         assert echo.returncode == 0, echo.stderr
         assert 'fallahi_pwm_smc' in echo.stdout
-        listed = _ros2(env, 'topic', 'list', '-t')
+        listed = ros2(env, 'topic', 'list', '-t')
         assert '/needle/tip_estimate [nav_msgs/msg/Odometry]' in listed.stdout
         assert '/needle/joint_commands [sensor_msgs/msg/JointState]' in listed.stdout
         hz = subprocess.Popen(
-            [ROS2, 'topic', 'hz', '/needle/joint_states'],
+            [*ros2.command, 'topic', 'hz', '/needle/joint_states'],
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
@@ -289,9 +289,9 @@ def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_route
         ]
         assert rates, hz_out
         assert 80.0 < rates[-1] < 120.0  # 100 Hz ticks in realtime pacing x1
-        switched = _ros2(env, 'param', 'set', '/needle_controller', 'controller_type', 'rucker_smc')
+        switched = ros2(env, 'param', 'set', '/needle_controller', 'controller_type', 'rucker_smc')
         assert 'Set parameter successful' in switched.stdout, switched.stdout + switched.stderr
-        refused = _ros2(env, 'param', 'set', '/needle_controller', 'controller_type', 'nope')
+        refused = ros2(env, 'param', 'set', '/needle_controller', 'controller_type', 'nope')
         assert "Setting parameter failed: unknown controller_type 'nope'" in refused.stderr
         assert 'rucker_smc' in refused.stderr  # the valid names are listed
         time.sleep(1.5)
@@ -341,7 +341,7 @@ def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_route
     assert before[-1][2] > 1e-4  # it was inserting until then
 
 
-def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router) -> None:
+def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router, ros2) -> None:
     env = graph_env(zenoh_router, 224)
     bag = tmp_path / 'interrupted'
     run = subprocess.Popen(
@@ -353,7 +353,7 @@ def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router) -> No
     )
     try:
         # wait until the insertion runs (the controller's state is on the wire)
-        echo = _ros2(
+        echo = ros2(
             env,
             'topic',
             'echo',
@@ -372,7 +372,7 @@ def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router) -> No
     assert run.returncode == 130, output[-3000:]
     codes = json.loads((bag / 'report' / 'run.json').read_text())['exit_codes']
     assert set(codes.values()) == {0}, codes  # every node and the recorder stopped cleanly
-    info = _ros2(env, 'bag', 'info', str(bag))
+    info = ros2(env, 'bag', 'info', str(bag))
     assert info.returncode == 0, info.stderr
     assert '/needle/joint_commands' in info.stdout
     counts = mcap_counts(bag)

@@ -65,10 +65,17 @@ def record_fixture_graph(tmp_path, ros_env, spawn, fixture_script, read_line, *e
     return out, published
 
 
+@pytest.mark.parametrize(
+    ('storage', 'codec'),
+    [((), ''), (('--storage-preset-profile', 'zstd_fast'), 'zstd')],
+    ids=['uncompressed', 'zstd_fast'],
+)
 def test_record_all_read_back_by_mcap_and_anyreader(
-    tmp_path, ros_env, spawn, fixture_script, read_line
+    tmp_path, ros_env, spawn, fixture_script, read_line, storage, codec
 ) -> None:
-    out, published = record_fixture_graph(tmp_path, ros_env, spawn, fixture_script, read_line, '-a')
+    out, published = record_fixture_graph(
+        tmp_path, ros_env, spawn, fixture_script, read_line, '-a', *storage
+    )
     files = sorted(out.glob('*.mcap'))
     assert len(files) == 1 and (out / 'metadata.yaml').is_file()
 
@@ -85,6 +92,7 @@ def test_record_all_read_back_by_mcap_and_anyreader(
             assert channel.message_encoding == 'cdr'
             assert summary.statistics.channel_message_counts[channel.id] == published[topic]
         payloads = [m.data for _s, _c, m in reader.iter_messages(topics=['/bag/string'])]
+        assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {codec}
     assert [
         typesupport.deserialize(p, typesupport.message_class(TOPICS['/bag/string'])).data
         for p in payloads
@@ -218,4 +226,33 @@ def test_record_requires_topics_or_all(tmp_path, ros_env) -> None:
         timeout=30,
     )
     assert result.returncode == 1 and '[ERROR] [ros2bag]' in result.stderr
+    assert not (tmp_path / 'x').exists()
+
+
+@pytest.mark.parametrize(
+    ('args', 'message'),
+    [
+        (
+            ['--compression-format', 'zstd'],
+            'Invalid choice: Cannot specify compression format without a compression mode.',
+        ),
+        (
+            ['--compression-mode', 'message', '--compression-format', 'zstd'],
+            'MCAP storage plugin does not support message compression',
+        ),
+        (['--compression-mode', 'file'], "compression mode 'file' is not supported"),
+        (['--storage-config-file', 'missing.yaml'], 'cannot read the storage config file'),
+    ],
+)
+def test_record_compression_errors(tmp_path, ros_env, args, message) -> None:
+    result = subprocess.run(
+        [ROS2, 'bag', 'record', '-a', '-o', str(tmp_path / 'x'), *args],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=30,
+        cwd=tmp_path,
+    )
+    assert result.returncode == 1, result.stderr
+    assert result.stderr.startswith(f'[ERROR] [ros2bag]: {message}'), result.stderr
     assert not (tmp_path / 'x').exists()

@@ -5,8 +5,9 @@ Order of events:
    cross-node rules; on any error print it and exit 2 before anything starts;
 2. start a Zenoh router if none answers on the configured endpoint (the drop-in runtime only;
    ZENOH_CONFIG_OVERRIDE / ROS_DOMAIN_ID are honoured through the environment);
-3. `ros2 bag record -s mcap -a --use-sim-time -o BAG`; once it has created BAG, the report
-   folder (params.yaml, scenario.yaml, logs/) is moved to BAG/report/;
+3. `ros2 bag record -s mcap -a --use-sim-time --storage-config-file F -o BAG` (zstd chunk
+   compression, `--bag-compression`); once it has created BAG, the report folder
+   (params.yaml, scenario.yaml, logs/) is moved to BAG/report/;
 4. every node of the scenario as `python -m <package>.<node> --ros-args --params-file
    <a copy of BAG/report/params.yaml> -p use_sim_time:=true`, output to
    BAG/report/logs/<node>.log; the plant is told autostart: false;
@@ -102,6 +103,18 @@ DEATH_MARGIN_S = 1.0
 STALL_S = 15.0  # lockstep: no new tick for this long (wall) ends the run as a failure
 RECORDER_NAME = 'recorder'  # process names in logs and reports
 RECORDER_QOS_FILE = 'recorder_qos.yaml'  # in the report: the QoS the recorder subscribed with
+RECORDER_STORAGE_FILE = 'recorder_mcap.yaml'  # in the report: the MCAP writer options
+#: --bag-compression choices -> rosbag2 MCAP storage config (libmcap McapWriterOptions keys).
+#: zstd at libmcap's Default level (1) by default: the speckled ultrasound frames compress to
+#: 0.83 there and not at all at 'fastest' (-5, rosbag2's zstd_fast), and 'slowest' (19,
+#: zstd_small) costs ~25 ms per frame in the recorder for 0.75 (README, Performance).
+BAG_COMPRESSION = {
+    'none': {'compression': 'None'},
+    **{
+        level.lower(): {'compression': 'Zstd', 'compressionLevel': level}
+        for level in ('Fastest', 'Fast', 'Default', 'Slow', 'Slowest')
+    },
+}
 ROUTER_NAME = 'router'
 _POLL_S = 0.05
 
@@ -183,6 +196,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action='store_true',
         help="no middleware: call the nodes' cores in one process in the lockstep order "
         '(the same trajectory as a --rate max graph run; no bag, no plots)',
+    )
+    parser.add_argument(
+        '--bag-compression',
+        choices=list(BAG_COMPRESSION),
+        default='default',
+        help="zstd level of the bag's MCAP chunks, libmcap's names (rosbag2's zstd_fast preset "
+        "is 'fastest', zstd_small 'slowest'); 'none' writes uncompressed chunks (default: "
+        '%(default)s, zstd level 1)',
     )
     parser.add_argument(
         '--timeout',
@@ -283,8 +304,10 @@ class Orchestrator:
         console: Console,
         *,
         timeout_s: float | None = None,
+        bag_compression: str = 'default',
     ) -> None:
         self.scenario = scenario
+        self.bag_compression = BAG_COMPRESSION[bag_compression]
         self.validated = scenario.validate()
         self.bag = bag
         self.report = bag / REPORT_DIR
@@ -308,6 +331,7 @@ class Orchestrator:
             'control_period_s',
             float(self.validated.get('needle_plant', {}).get('control_period_s', 0.01)),
         )
+        self._recorder_storage_file: Path | None = None
         self._depth_limit_m = float(
             self.validated.get('needle_plant', {}).get('depth_limit_m', math.inf)
         )
@@ -383,6 +407,11 @@ class Orchestrator:
         qos_file.write_text(text, 'utf8')
         (self.staging / RECORDER_QOS_FILE).write_text(text, 'utf8')
         self._recorder_qos_file = qos_file
+        storage_file = self.staging.parent / f'.{self.bag.name}.{RECORDER_STORAGE_FILE}'
+        text = yaml.safe_dump(self.bag_compression, sort_keys=False)
+        storage_file.write_text(text, 'utf8')
+        (self.staging / RECORDER_STORAGE_FILE).write_text(text, 'utf8')
+        self._recorder_storage_file = storage_file
         argv = [
             *_ros2_command(),
             'bag',
@@ -393,6 +422,8 @@ class Orchestrator:
             '--use-sim-time',
             '--qos-profile-overrides-path',
             str(qos_file),
+            '--storage-config-file',
+            str(storage_file),
             '-o',
             str(self.bag),
         ]
@@ -813,10 +844,14 @@ class Orchestrator:
             )
 
     def shutdown(self) -> None:
-        for path in (self._node_params_file, self._recorder_qos_file):
+        for path in (
+            self._node_params_file,
+            self._recorder_qos_file,
+            self._recorder_storage_file,
+        ):
             if path is not None:
                 path.unlink(missing_ok=True)  # read at start; the report has a copy
-        self._node_params_file = self._recorder_qos_file = None
+        self._node_params_file = self._recorder_qos_file = self._recorder_storage_file = None
         order = [n for n in SHUTDOWN_ORDER if n in self.procs]
         order += [n for n in self.procs if n not in order]
         if self.recorder is not None and self.end_reason not in ('interrupted', 'failed'):
@@ -895,7 +930,13 @@ def run(args: argparse.Namespace, console: Console) -> int:
         + (f' x{scenario.realtime_factor:g}' if scenario.pacing == 'realtime' else '')
         + f', nodes: {", ".join(scenario.nodes)}'
     )
-    orch = Orchestrator(scenario, bag, console, timeout_s=args.timeout)
+    orch = Orchestrator(
+        scenario,
+        bag,
+        console,
+        timeout_s=args.timeout,
+        bag_compression=getattr(args, 'bag_compression', 'default'),
+    )
     try:
         view = live_view.start(args, scenario, bag, console)
     except live_view.LiveViewError as err:

@@ -307,7 +307,7 @@ def write_scene(bag: str | Path, *, jpeg_quality: int = JPEG_QUALITY) -> Derived
                 raise SceneWriteError(f"'{src}' has no MCAP summary (not a finished recording)")
             writer = Writer(
                 fout,
-                compression=CompressionType.NONE,
+                compression=_chunk_compression(summary.chunk_indexes, CompressionType),
                 index_types=IndexType.ALL,
             )
             writer.start(profile=header.profile, library=header.library)
@@ -435,3 +435,14 @@ def _patched_metadata_text(text: str, counts: dict[str, int]) -> str:
         return text
     _patch_info(info, counts)
     return yaml.safe_dump(info, sort_keys=False).strip()
+
+
+def _chunk_compression(chunk_indexes: Any, kinds: Any) -> Any:
+    """The mcap writer's CompressionType for the rewrite: the source's chunk codec (the
+    recorder's zstd stays zstd), none when the source's chunks are uncompressed."""
+    codecs = {index.compression for index in chunk_indexes}
+    if 'zstd' in codecs:
+        return kinds.ZSTD
+    if 'lz4' in codecs:
+        return kinds.LZ4
+    return kinds.NONE

@@ -8,6 +8,8 @@ with use_sim_time nothing is subscribed until /clock has shown a time above zero
 depth, reliability and durability each topic is subscribed with. Every ``flush_period_s`` the
 pending MCAP chunk is closed and the file flushed, so a killed recorder loses at most that
 much data (recover with `ros2 bag reindex`), and memory does not grow with the recording.
+Chunks are compressed as the options' :class:`~rclpy_zenoh.bag.storage.WriterOptions` say
+(rosbag2's MCAP storage presets and storage config file).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import yaml
 
 from rclpy_zenoh.bag.errors import BagError, BagWriteError, OutputExistsError
 from rclpy_zenoh.bag.metadata import default_ros_distro, qos_from_token
+from rclpy_zenoh.bag.storage import WriterOptions, apply_writer_options
 
 __all__ = [
     'Recorder',
@@ -73,6 +76,7 @@ class RecorderOptions:
     exclude: tuple[str, ...] = ()
     flush_period_s: float = FLUSH_PERIOD_S
     qos_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
+    writer: WriterOptions = field(default_factory=WriterOptions)
 
 
 @dataclass
@@ -128,6 +132,12 @@ class Recorder:
             raise OutputExistsError(f"Output folder '{output}' already exists.") from err
         writer.set_custom_data('recorder', 'rclpy_zenoh')
         _embed_distro(writer)
+        apply_writer_options(writer.storage, self.options.writer)
+        if self.options.writer.not_applied:
+            self._log(
+                '[WARN] [rosbag2_recorder]: MCAP writer options not applied by this recorder: '
+                + ', '.join(self.options.writer.not_applied)
+            )
         self._writer = writer
 
     def start_node(self, stop: threading.Event | None = None) -> bool:

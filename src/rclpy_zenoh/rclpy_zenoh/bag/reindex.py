@@ -142,6 +142,25 @@ def _topics(result: ScanResult) -> list[TopicSummary]:
     return topics
 
 
+def _chunk_compression(path: Path) -> str:
+    """The compression of the file's first chunk record ('' for none or no chunk)."""
+    with path.open('rb') as stream:
+        stream.seek(len(MCAP_MAGIC))
+        while True:
+            head = stream.read(9)
+            if len(head) < 9:
+                return ''
+            opcode, length = head[0], int.from_bytes(head[1:], 'little')
+            if opcode != 0x06:  # not a Chunk record (MCAP spec): skip it
+                stream.seek(length, 1)
+                continue
+            fixed = stream.read(8 + 8 + 8 + 4 + 4)  # start, end, uncompressed size, crc, strlen
+            if len(fixed) < 32:
+                return ''
+            size = int.from_bytes(fixed[28:32], 'little')
+            return stream.read(size).decode('utf8', 'replace')
+
+
 def _check_magic(path: Path) -> None:
     with path.open('rb') as stream:
         if stream.read(8) != MCAP_MAGIC:
@@ -172,18 +191,24 @@ def summarize_mcap(path: Path) -> BagContents:
 
 
 def _rewrite(path: Path, result: ScanResult) -> None:
-    """Rewrite a truncated data file with rosbags' writer (full chunk index and summary).
+    """Rewrite a truncated data file with rosbags' writer (full chunk index and summary), its
+    chunks compressed with the codec of the original's.
 
     Streams: a second sequential pass copies the messages, so memory stays bounded.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.metadata import parse_qos
 
+    from rclpy_zenoh.bag.storage import apply_writer_options, writer_options
+
+    compression = {'zstd': 'Zstd', 'lz4': 'Lz4'}.get(_chunk_compression(path), 'None')
     tmp_dir = path.parent / f'.{path.stem}.reindex'
     if tmp_dir.exists():
         shutil.rmtree(tmp_dir)
     writer = Writer(tmp_dir, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
+    # compressed chunks stay compressed (at the default level: the original one is not stored)
+    apply_writer_options(writer.storage, writer_options('none', {'compression': compression}))
     try:
         connections = {}
         for cid, channel in sorted(result.channels.items()):

@@ -56,6 +56,38 @@ def add_arguments(subparsers: Any) -> None:
         help='YAML of per-topic QoS (history, depth, reliability, durability) to subscribe '
         'with, as rosbag2',
     )
+    from rclpy_zenoh.bag.storage import PRESET_PROFILES
+
+    p.add_argument(
+        '--storage-preset-profile',
+        default=PRESET_PROFILES[0][0],
+        choices=[name for name, _ in PRESET_PROFILES],
+        help='Select a preset configuration for storage plugin "mcap". Settings in this '
+        'profile can still be overridden by --storage-config-file. Profiles: '
+        + '; '.join(f'{name}: {text}' for name, text in PRESET_PROFILES),
+    )
+    p.add_argument(
+        '--storage-config-file',
+        metavar='FILE',
+        default=None,
+        help='YAML of MCAP writer options (McapWriterOptions: compression None|Zstd|Lz4, '
+        'compressionLevel Fastest|Fast|Default|Slow|Slowest, chunkSize in bytes), overlaid on '
+        'the preset profile',
+    )
+    p.add_argument(
+        '--compression-mode',
+        default='none',
+        choices=['none', 'file', 'message'],
+        help='Choose mode of compression for the storage. Default: %(default)s. The mcap '
+        'storage compresses chunks instead: see --storage-preset-profile',
+    )
+    p.add_argument(
+        '--compression-format',
+        default='',
+        choices=['zstd'],
+        help='Choose the compression format/algorithm. Has no effect if no compression mode '
+        'is chosen.',
+    )
     p.add_argument(
         '--stop-after',
         type=float,
@@ -141,6 +173,7 @@ def record_verb(args: argparse.Namespace) -> int | str:
         default_output_name,
         load_qos_overrides,
     )
+    from rclpy_zenoh.bag.storage import load_storage_config, writer_options
 
     with _StopOnSignal() as stop:
         if (bad := _check_storage(args.storage)) is not None:
@@ -149,6 +182,8 @@ def record_verb(args: argparse.Namespace) -> int | str:
         all_topics = bool(args.all or args.all_topics_flag)
         if not all_topics and not topics:
             return _error('Invalid choice: Must specify topic(s) to record or --all')
+        if (bad := _check_compression(args)) is not None:
+            return bad
         output = Path(args.output or default_output_name())
         try:
             overrides = (
@@ -156,6 +191,10 @@ def record_verb(args: argparse.Namespace) -> int | str:
                 if args.qos_profile_overrides_path
                 else {}
             )
+            config = (
+                load_storage_config(args.storage_config_file) if args.storage_config_file else {}
+            )
+            writer = writer_options(args.storage_preset_profile, config)
         except BagError as err:
             return _error(str(err))
         options = RecorderOptions(
@@ -166,6 +205,7 @@ def record_verb(args: argparse.Namespace) -> int | str:
             include_hidden_topics=args.include_hidden_topics,
             exclude=tuple(_absolute(t) for t in args.exclude_topics),
             qos_overrides=overrides,
+            writer=writer,
         )
         recorder = Recorder(options, log=_log)
         try:
@@ -178,6 +218,7 @@ def record_verb(args: argparse.Namespace) -> int | str:
                 _log('[INFO] [rosbag2_recorder]: Listening for topics...')
                 if recorder.start_node(stop):
                     _log(f"[INFO] [rosbag2_recorder]: Recording to '{output}'")
+                    _log(f'[INFO] [rosbag2_recorder]: MCAP chunks: {writer.describe()}')
                     recorder.run(stop, duration_s=args.stop_after)
         except BagWriteError as err:
             failure = err
@@ -191,6 +232,27 @@ def record_verb(args: argparse.Namespace) -> int | str:
             return 1
         _log('[INFO] [rosbag2_recorder]: Recording stopped')
     return 0
+
+
+def _check_compression(args: argparse.Namespace) -> str | None:
+    """rosbag2's checks of --compression-mode / --compression-format with the mcap storage."""
+    if args.compression_format and args.compression_mode == 'none':
+        return _error(
+            'Invalid choice: Cannot specify compression format without a compression mode.'
+        )
+    if args.compression_mode == 'message':
+        return _error(
+            'MCAP storage plugin does not support message compression, consider using chunk '
+            "compression by setting `compression: 'Zstd'` in storage config"
+        )
+    if args.compression_mode == 'file':
+        # rosbag2 would write a .mcap.zstd file, which Foxglove and the mcap readers cannot open
+        return _error(
+            "compression mode 'file' is not supported by this recorder (a .mcap.zstd file is "
+            'unreadable by MCAP tools); use --storage-preset-profile zstd_fast or zstd_small '
+            '(MCAP chunk compression)'
+        )
+    return None
 
 
 def _absolute(topic: str) -> str:
