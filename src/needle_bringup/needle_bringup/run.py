@@ -107,7 +107,7 @@ RECORDER_STORAGE_FILE = 'recorder_mcap.yaml'  # in the report: the MCAP writer o
 #: --bag-compression choices -> rosbag2 MCAP storage config (libmcap McapWriterOptions keys).
 #: zstd at libmcap's Default level (1) by default: the speckled ultrasound frames compress to
 #: 0.83 there and not at all at 'fastest' (-5, rosbag2's zstd_fast), and 'slowest' (19,
-#: zstd_small) costs ~25 ms per frame in the recorder for 0.75 (README, Performance).
+#: zstd_small) costs ~25 ms per frame in the recorder for 0.75 (measured on 256 x 256 frames).
 BAG_COMPRESSION = {
     'none': {'compression': 'None'},
     **{
