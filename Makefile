@@ -44,12 +44,15 @@ sample-bag: $(STAMP)
 	rm -rf bags/sample_fallahi_case1
 	$(VENV)/bin/needle run bags/sample_scenario.yaml --bag bags/sample_fallahi_case1 --no-plots --no-scene
 
+# the suite on TEST_WORKERS pytest-xdist workers (a test file stays on one worker: module fixtures
+# run once); most tests wait on processes, so two workers on two cores cut the wall time
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 # the suite 5 times in a row with 2 CPU hogs (reliability: a suite that never flakes); ~1 h
 test-under-load: $(STAMP)
-	$(PY) tests/stress/suite_under_load.py --runs 5 --hogs 2
+	$(PY) tests/stress/suite_under_load.py --runs 5 --hogs 2 -n $(TEST_WORKERS) --dist loadfile
 
 # ruff, then mypy on the five needle packages (settings: [tool.mypy] in pyproject.toml)
 lint: $(STAMP)

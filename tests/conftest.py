@@ -16,6 +16,11 @@ packages). Each test directory keeps its helper scripts in its own ``fixtures/``
   requesting test module.
 - ``read_line(proc, timeout_s=10.0)``: the next stdout line of a ``spawn``-ed process
   (stripped), failing the test on timeout or EOF.
+- ``graph_env(domain)`` (session scope): the environment of a node graph on the private router in
+  ROS domain ``domain`` (for `needle run` and node processes; module fixtures may use it).
+- ``graph_pids(word, env)``: PIDs of the processes with ``word`` in their command line that run
+  with ``env``'s ROS domain and Zenoh endpoint (another suite's graph on the machine never
+  matches).
 - ``ros2(env, *args, timeout=60.0)``: run the ``ros2`` CLI (bounded), output captured as text;
   ``ros2.command`` is the argv prefix, for CLI verbs a test ``spawn``-s (echo, hz).
 """
@@ -27,6 +32,7 @@ import itertools
 import os
 import queue
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -264,3 +270,57 @@ class Ros2Cli:
 def ros2() -> Ros2Cli:
     """Return the ``ros2`` CLI runner (see :class:`Ros2Cli`)."""
     return Ros2Cli()
+
+
+@pytest.fixture(scope='session')
+def graph_env(zenoh_router: RouterInfo) -> Iterator[Callable[[int], dict[str, str]]]:
+    """Return ``graph_env(domain)``: a graph's environment on the private router.
+
+    At the end of the session, processes still running with one of these environments (the
+    nodes of a `needle run` a failed test killed; they run in sessions of their own) are
+    killed, so they cannot outlive the suite.
+    """
+    made: list[dict[str, str]] = []
+
+    def make(domain: int) -> dict[str, str]:
+        env = _clean_env()
+        env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["{zenoh_router.endpoint}"]'
+        env['ROS_DOMAIN_ID'] = str(domain)
+        env['ZENOH_ROUTER_CHECK_ATTEMPTS'] = '-1'
+        made.append(env)
+        return env
+
+    yield make
+    for env in made:
+        for pid in graph_processes(None, env):
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+
+
+def graph_processes(word: str | None, env: dict[str, str]) -> list[int]:
+    """PIDs of this machine's processes (not this one) with `word` as an argument of their
+    command line (any, for None) whose environment has `env`'s ROS_DOMAIN_ID and
+    ZENOH_CONFIG_OVERRIDE (Linux /proc)."""
+    wanted = [
+        f'{name}={env[name]}'.encode()
+        for name in ('ROS_DOMAIN_ID', 'ZENOH_CONFIG_OVERRIDE')
+        if name in env
+    ]
+    pids = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmd = (entry / 'cmdline').read_bytes().split(b'\0')
+            environ = (entry / 'environ').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if (word is None or word.encode() in cmd) and all(item in environ for item in wanted):
+            pids.append(int(entry.name))
+    return pids
+
+
+@pytest.fixture(scope='session')
+def graph_pids() -> Callable[[str | None, dict[str, str]], list[int]]:
+    """Return :func:`graph_processes`."""
+    return graph_processes

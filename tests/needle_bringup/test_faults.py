@@ -31,17 +31,6 @@ RUN_TIMEOUT_S = 300.0
 SEED = '3'
 
 
-def graph_env(zenoh_router, domain: int) -> dict[str, str]:
-    env = dict(os.environ)
-    for name in ('ZENOH_SESSION_CONFIG_URI', 'ZENOH_ROUTER_CONFIG_URI'):
-        env.pop(name, None)
-    env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["{zenoh_router.endpoint}"]'
-    env['ROS_DOMAIN_ID'] = str(domain)
-    env['ZENOH_ROUTER_CHECK_ATTEMPTS'] = '-1'
-    env['PYTHONUNBUFFERED'] = '1'
-    return env
-
-
 def run_args(bag: Path, scenario: str = 'short_fallahi') -> list[str]:
     return [
         NEEDLE,
@@ -86,12 +75,12 @@ def run_json(bag: Path) -> dict:
 
 
 @pytest.fixture(scope='module')
-def reference(tmp_path_factory, zenoh_router):
+def reference(tmp_path_factory, zenoh_router, graph_env):
     """The undisturbed run every fault is compared with."""
     bag = tmp_path_factory.mktemp('reference') / 'run'
     proc = subprocess.run(
         run_args(bag),
-        env=graph_env(zenoh_router, 211),
+        env=graph_env(211),
         capture_output=True,
         text=True,
         timeout=RUN_TIMEOUT_S,
@@ -100,7 +89,9 @@ def reference(tmp_path_factory, zenoh_router):
     return bag, analyze_bag(bag), mcap_counts(bag), valid_commands(bag)
 
 
-def test_garbage_on_every_subscribed_topic_changes_nothing(tmp_path, zenoh_router, reference):
+def test_garbage_on_every_subscribed_topic_changes_nothing(
+    tmp_path, zenoh_router, reference, graph_env
+):
     """A raw Zenoh peer sends garbage on every topic a node subscribes to (random bytes,
     truncated CDR, another type, NaN / inf, wrong joint names, an oversized image, missing /
     short / corrupt attachments), stamped with the current tick, at 1 kHz for 10 s of wall time
@@ -109,7 +100,7 @@ def test_garbage_on_every_subscribed_topic_changes_nothing(tmp_path, zenoh_route
     rmw_zenoh subscribers accept (valid attachments) and nothing else, and the analysis skips
     what it cannot use, with counts."""
     _ref_bag, ref, ref_counts, ref_cmds = reference
-    env = graph_env(zenoh_router, 212)
+    env = graph_env(212)
     bag = tmp_path / 'garbage'
     peer = subprocess.Popen(
         [
@@ -201,22 +192,6 @@ MODULES = {
 }
 
 
-def pids_of(word: str, domain: int) -> list[int]:
-    """PIDs of processes with `word` in their command line, in ROS domain `domain`."""
-    pids = []
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            cmd = (entry / 'cmdline').read_bytes().split(b'\0')
-            environ = (entry / 'environ').read_bytes().split(b'\0')
-        except OSError:
-            continue
-        if word.encode() in cmd and f'ROS_DOMAIN_ID={domain}'.encode() in environ:
-            pids.append(int(entry.name))
-    return pids
-
-
 class SimClock:
     """The graph's /clock, followed by a node in this process (an event to wait on)."""
 
@@ -269,12 +244,14 @@ def per_tick_counts(counts: dict[str, int]) -> dict[str, int]:
 
 
 @pytest.mark.parametrize('name', sorted(MODULES))
-def test_a_process_frozen_for_3_s_changes_nothing(name, tmp_path, zenoh_router, reference):
+def test_a_process_frozen_for_3_s_changes_nothing(
+    name, tmp_path, zenoh_router, reference, graph_env, graph_pids
+):
     """SIGSTOP for 3 s (wall) at a seeded random moment of the run, then SIGCONT: the run ends
     normally and the bag equals the undisturbed one topic for topic, command for command."""
     _ref_bag, ref, ref_counts, ref_cmds = reference
     domain = 213
-    env = graph_env(zenoh_router, domain)
+    env = graph_env(domain)
     freeze_at_s = float(np.random.default_rng(sorted(MODULES).index(name)).uniform(0.3, 5.0))
     clock = SimClock(zenoh_router, domain)
     bag = tmp_path / 'frozen'
@@ -283,7 +260,7 @@ def test_a_process_frozen_for_3_s_changes_nothing(name, tmp_path, zenoh_router, 
     )
     try:
         assert clock.wait_past(freeze_at_s, 180.0), 'the run did not reach the freeze time'
-        pids = pids_of(MODULES[name], domain)
+        pids = graph_pids(MODULES[name], env)
         assert len(pids) == 1, pids
         os.kill(pids[0], 19)  # SIGSTOP
         time.sleep(3.0)  # the fault: a 3 s freeze (not a wait for an event)
@@ -303,12 +280,14 @@ def test_a_process_frozen_for_3_s_changes_nothing(name, tmp_path, zenoh_router, 
 @pytest.mark.parametrize(
     'name', ['needle_controller', 'needle_imager', 'needle_plant', 'needle_tracker']
 )
-def test_a_node_killed_is_named_within_5_s_and_the_bag_is_whole(name, tmp_path, zenoh_router, ctx):
+def test_a_node_killed_is_named_within_5_s_and_the_bag_is_whole(
+    name, tmp_path, zenoh_router, ctx, graph_env, graph_pids
+):
     """SIGKILL at a seeded random moment: `needle run` names the dead node within 5 s and
     exits 3; the bag (the recorder survives) holds every tick up to the kill, without a gap,
     readable as it is (no reindex needed)."""
     domain = 214
-    env = graph_env(zenoh_router, domain)
+    env = graph_env(domain)
     kill_at_s = float(np.random.default_rng(10 + len(name)).uniform(0.3, 4.0))
     clock = SimClock(zenoh_router, domain)
     bag = tmp_path / 'killed'
@@ -328,7 +307,7 @@ def test_a_node_killed_is_named_within_5_s_and_the_bag_is_whole(name, tmp_path, 
     reader.start()
     try:
         assert clock.wait_past(kill_at_s, 180.0), 'the run did not reach the kill time'
-        pids = pids_of(MODULES[name], domain)
+        pids = graph_pids(MODULES[name], env)
         assert len(pids) == 1, pids
         os.kill(pids[0], 9)
         killed_at = time.monotonic()
@@ -382,9 +361,9 @@ def small_disk(tmp_path):
 
 
 def test_disk_full_is_reported_and_the_bag_is_readable_after_reindex(
-    small_disk, tmp_path, zenoh_router
+    small_disk, tmp_path, zenoh_router, graph_env
 ):
-    env = graph_env(zenoh_router, 215)
+    env = graph_env(215)
     bag = small_disk / 'bag'
     proc = subprocess.run(
         run_args(bag), env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S
@@ -415,7 +394,7 @@ def test_disk_full_is_reported_and_the_bag_is_readable_after_reindex(
     assert n > 1000  # several seconds of the run
 
 
-def test_the_router_needle_run_started_dies_and_is_named(tmp_path):
+def test_the_router_needle_run_started_dies_and_is_named(tmp_path, graph_pids):
     """No router answers, so `needle run` starts one; it is killed mid-run: exit 3 with a
     message naming the router, a readable bag."""
     import socket
@@ -453,7 +432,7 @@ def test_the_router_needle_run_started_dies_and_is_named(tmp_path):
         while 'insertion started' not in log.read_text():
             assert time.monotonic() < deadline and run.poll() is None, ''.join(lines)
             time.sleep(0.05)
-        routers = pids_of('rclpy_zenoh.router', 216)
+        routers = graph_pids('rclpy_zenoh.router', env)
         assert len(routers) == 1, routers
         os.kill(routers[0], 9)
         run.wait(timeout=RUN_TIMEOUT_S)
@@ -506,7 +485,7 @@ def _is_loopback(proto: str, local: str) -> bool:
     return address == '0100007F'  # 127.0.0.1, little-endian hex
 
 
-def test_nothing_listens_beyond_loopback(tmp_path):
+def test_nothing_listens_beyond_loopback(tmp_path, graph_pids):
     """A run with the router `needle run` starts: every listening socket of every process
     (router, recorder, nodes) is bound to 127.0.0.1 or ::1."""
     import socket
@@ -531,7 +510,7 @@ def test_nothing_listens_beyond_loopback(tmp_path):
         while not (log.is_file() and 'insertion started' in log.read_text()):
             assert time.monotonic() < deadline and run.poll() is None
             time.sleep(0.05)
-        pids = [p for p in pids_of('-m', 217) + pids_of('record', 217)]
+        pids = [p for p in graph_pids('-m', env) + graph_pids('record', env)]
         sockets = {pid: _listening_sockets(pid) for pid in set(pids)}
     finally:
         output = run.communicate(timeout=RUN_TIMEOUT_S)[0]

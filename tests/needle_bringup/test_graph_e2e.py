@@ -88,26 +88,15 @@ def clock_values(bag: Path) -> list[int]:
     return out
 
 
-def graph_env(zenoh_router, domain: int) -> dict[str, str]:
-    """Nodes on the session's private router, in a ROS domain of their own."""
-    env = dict(os.environ)
-    for name in ('ZENOH_SESSION_CONFIG_URI', 'ZENOH_ROUTER_CONFIG_URI'):
-        env.pop(name, None)
-    env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["{zenoh_router.endpoint}"]'
-    env['ROS_DOMAIN_ID'] = str(domain)
-    env['ZENOH_ROUTER_CHECK_ATTEMPTS'] = '-1'
-    return env
-
-
 @pytest.fixture(scope='module')
-def fallahi_runs(tmp_path_factory, zenoh_router):
+def fallahi_runs(tmp_path_factory, zenoh_router, graph_env):
     """Two lockstep runs of the short Fallahi scenario with the same seed; several tests
     read them."""
     root = tmp_path_factory.mktemp('fallahi')
     runs = []
     for i in range(2):
         bag = root / f'run{i}'
-        proc, data = needle_run(graph_env(zenoh_router, 221), bag, 'short_fallahi', '--seed', '3')
+        proc, data = needle_run(graph_env(221), bag, 'short_fallahi', '--seed', '3')
         assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
         runs.append((bag, data))
     return runs
@@ -201,9 +190,11 @@ def test_graph_run_equals_the_in_process_run_of_the_same_scenario(fallahi_runs) 
     assert graph.metrics.as_dict() == local.metrics.as_dict()
 
 
-def test_rucker_target_run_ends_on_e_z_and_hits_the_target(tmp_path, zenoh_router) -> None:
+def test_rucker_target_run_ends_on_e_z_and_hits_the_target(
+    tmp_path, zenoh_router, graph_env
+) -> None:
     bag = tmp_path / 'rucker'
-    proc, data = needle_run(graph_env(zenoh_router, 222), bag, 'short_rucker')
+    proc, data = needle_run(graph_env(222), bag, 'short_rucker')
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert data['end_reason'] == 'controller done'
     counts = mcap_counts(bag)
@@ -217,28 +208,14 @@ def test_rucker_target_run_ends_on_e_z_and_hits_the_target(tmp_path, zenoh_route
     assert data['metrics']['final_error_mm'] == pytest.approx(local.metrics.final_error_mm)
 
 
-def _pids_of(module: str, domain: int) -> list[int]:
-    """PIDs of this user's processes running `python -m module` in ROS domain `domain`."""
-    pids = []
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            cmd = (entry / 'cmdline').read_bytes().split(b'\0')
-            environ = (entry / 'environ').read_bytes().split(b'\0')
-        except OSError:
-            continue
-        if module.encode() in cmd and f'ROS_DOMAIN_ID={domain}'.encode() in environ:
-            pids.append(int(entry.name))
-    return pids
-
-
-def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_router, ros2) -> None:
+def test_live_graph_switch_introspection_and_tracker_death(
+    tmp_path, zenoh_router, ros2, graph_env, graph_pids
+) -> None:
     """Realtime run: ros2 topic list/echo/hz on the live graph, a controller switch through
     ros2 param set, then SIGKILL of the tracker: the watchdog stops the insertion and
     `needle run` reports the dead node, exits non-zero and leaves a readable bag."""
     domain = 223
-    env = graph_env(zenoh_router, domain)
+    env = graph_env(domain)
     bag = tmp_path / 'live'
     run = subprocess.Popen(
         [
@@ -295,7 +272,7 @@ def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_route
         assert "Setting parameter failed: unknown controller_type 'nope'" in refused.stderr
         assert 'rucker_smc' in refused.stderr  # the valid names are listed
         time.sleep(1.5)
-        tracker = _pids_of('needle_tracker.tracker_node', domain)
+        tracker = graph_pids('needle_tracker.tracker_node', env)
         assert len(tracker) == 1, tracker
         killed_at = time.monotonic()
         os.kill(tracker[0], signal.SIGKILL)
@@ -341,8 +318,8 @@ def test_live_graph_switch_introspection_and_tracker_death(tmp_path, zenoh_route
     assert before[-1][2] > 1e-4  # it was inserting until then
 
 
-def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router, ros2) -> None:
-    env = graph_env(zenoh_router, 224)
+def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router, ros2, graph_env) -> None:
+    env = graph_env(224)
     bag = tmp_path / 'interrupted'
     run = subprocess.Popen(
         [NEEDLE, 'run', str(SCENARIOS / 'short_fallahi.yaml'), '--bag', str(bag), '--no-plots'],
@@ -381,11 +358,11 @@ def test_ctrl_c_during_a_run_leaves_a_readable_bag(tmp_path, zenoh_router, ros2)
         assert sum(c.msgcount for c in reader.connections) == sum(counts.values())
 
 
-def test_time_parametrised_path_graph_equals_in_process(tmp_path, zenoh_router) -> None:
+def test_time_parametrised_path_graph_equals_in_process(tmp_path, zenoh_router, graph_env) -> None:
     """Rucker eq. (24): the path travels as pose stamps (ns) and is rebuilt by the controller;
     the in-process run crosses the same conversions, so the two agree bit for bit."""
     bag = tmp_path / 'helix'
-    proc, data = needle_run(graph_env(zenoh_router, 225), bag, 'short_helix')
+    proc, data = needle_run(graph_env(225), bag, 'short_helix')
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     graph = analyze_bag(bag)
     local = run_scenario(load_scenario(SCENARIOS / 'short_helix.yaml'))
@@ -399,13 +376,13 @@ def test_time_parametrised_path_graph_equals_in_process(tmp_path, zenoh_router) 
     assert local.metrics.x.max_mm < 1.0 and local.metrics.y.max_mm < 1.0
 
 
-def test_lab_realism_graph_equals_in_process(tmp_path, zenoh_router) -> None:
+def test_lab_realism_graph_equals_in_process(tmp_path, zenoh_router, graph_env) -> None:
     """`--realism lab` through the node graph: every disturbance travels as node parameters
     and is seeded per node stream, so the graph still equals the in-process run bit for bit
     (Rucker's set-up: torsion with friction, backlash, latency, curvature transient and spread,
     the EM coil behind the tip on its own 40 Hz clock with latency and the static error)."""
     bag = tmp_path / 'lab'
-    proc, data = needle_run(graph_env(zenoh_router, 226), bag, 'short_rucker', '--realism', 'lab')
+    proc, data = needle_run(graph_env(226), bag, 'short_rucker', '--realism', 'lab')
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert data['realism'] == 'lab'
     params = (bag / 'report' / 'params.yaml').read_text()

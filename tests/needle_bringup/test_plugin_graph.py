@@ -4,7 +4,6 @@ switched to with `ros2 param set /needle_controller controller_type pd_spin` whi
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,18 +14,8 @@ HERE = Path(__file__).resolve().parent
 NEEDLE = str(Path(sys.executable).with_name('needle'))
 
 
-def _env(zenoh_router, domain: int) -> dict[str, str]:
-    env = dict(os.environ)
-    for name in ('ZENOH_SESSION_CONFIG_URI', 'ZENOH_ROUTER_CONFIG_URI'):
-        env.pop(name, None)
-    env['ZENOH_CONFIG_OVERRIDE'] = f'connect/endpoints=["{zenoh_router.endpoint}"]'
-    env['ROS_DOMAIN_ID'] = str(domain)
-    env['ZENOH_ROUTER_CHECK_ATTEMPTS'] = '-1'
-    return env
-
-
-def test_graph_switches_to_the_plugin_law(tmp_path, zenoh_router, ros2) -> None:
-    env = _env(zenoh_router, 219)
+def test_graph_switches_to_the_plugin_law(tmp_path, zenoh_router, ros2, graph_env) -> None:
+    env = graph_env(219)
     bag = tmp_path / 'plugin'
     run = subprocess.Popen(
         [
