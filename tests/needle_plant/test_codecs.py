@@ -20,6 +20,8 @@ PoseStamped = STORE.types['geometry_msgs/msg/PoseStamped']
 Pose = STORE.types['geometry_msgs/msg/Pose']
 Point = STORE.types['geometry_msgs/msg/Point']
 Quaternion = STORE.types['geometry_msgs/msg/Quaternion']
+Path = STORE.types['nav_msgs/msg/Path']
+PointStamped = STORE.types['geometry_msgs/msg/PointStamped']
 
 
 def header(t_ns: int, frame: str = 'tissue') -> Header:
@@ -82,6 +84,32 @@ def test_pose_is_the_plants_rotation_and_needs_a_unit_quaternion() -> None:
         codecs.pose(pose_stamped([0, 0, 0], (0.0, 0.0, 0.0, 2.0)).pose)
     with pytest.raises(codecs.MessageError, match='finite'):
         codecs.pose(pose_stamped([math.nan, 0, 0], (0.0, 0.0, 0.0, 1.0)).pose)
+
+
+def test_path_times_from_pose_stamps_and_depth_paths_without() -> None:
+    points = [[0.0, 0.0, 0.01], [0.001, 0.0, 0.02], [0.002, 0.0, 0.03]]
+    unit = (0.0, 0.0, 0.0, 1.0)
+    timed = Path(
+        header=header(0),
+        poses=[pose_stamped(p, unit, t_ns=i * 10**9 + 5) for i, p in enumerate(points)],
+    )
+    got, stamps_s = codecs.path(timed)
+    np.testing.assert_array_equal(got, points)
+    np.testing.assert_array_equal(stamps_s, [5e-9, 1.000000005, 2.000000005])
+    depth = Path(header=header(0), poses=[pose_stamped(p, unit, t_ns=0) for p in points])
+    assert codecs.path(depth)[1] is None
+    with pytest.raises(codecs.MessageError, match='1 poses, need >= 2 finite ones'):
+        codecs.path(Path(header=header(0), poses=[pose_stamped(points[0], unit)]))
+    bad = [pose_stamped(p, unit) for p in [points[0], [math.nan, 0.0, 0.02]]]
+    with pytest.raises(codecs.MessageError, match='2 poses, need >= 2 finite ones'):
+        codecs.path(Path(header=header(0), poses=bad))
+
+
+def test_point_must_be_finite() -> None:
+    target = PointStamped(header=header(0), point=Point(x=0.001, y=-0.002, z=0.08))
+    np.testing.assert_array_equal(codecs.point(target), [0.001, -0.002, 0.08])
+    with pytest.raises(codecs.MessageError, match='non-finite point'):
+        codecs.point(PointStamped(header=header(0), point=Point(x=math.inf, y=0.0, z=0.0)))
 
 
 def test_raw_cdr_readers_agree_with_the_type_support() -> None:

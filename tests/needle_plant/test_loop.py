@@ -75,3 +75,16 @@ def test_preroll_every_period_and_lockstep_resend_only_when_asked() -> None:
     resending = loop(lockstep_resend_s=0.5)
     assert resending.resend_due(0.4) is None
     assert 'no joint command for t = 0 ns within 0.60 s' in resending.resend_due(0.6)
+
+
+def test_parameter_changes_before_and_while_running() -> None:
+    values = validate({'ideal_robot': True, 'pacing': 'realtime'})
+    plant = PlantLoop(values)
+    assert plant.change_parameters(values, {}) is None
+    assert plant.change_parameters(values, {'seed': 7}) is None  # anything before the start
+    assert 'realtime_factor' in (plant.change_parameters(values, {'realtime_factor': -1.0}) or '')
+    plant.start(values)
+    why = plant.change_parameters(values, {'seed': 7, 'tissue': values['tissue']})
+    assert why == 'seed, tissue: read-only while running (tunable: realtime_factor)'
+    assert plant.change_parameters(values, {'realtime_factor': 4.0}) is None
+    assert plant.sim.params['realtime_factor'] == 4.0  # applied at once

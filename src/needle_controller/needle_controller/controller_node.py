@@ -10,14 +10,7 @@ published with stamp t_k. The estimate watchdog is checked on every joint state
 
 from __future__ import annotations
 
-from needle_plant.run_node import (
-    DropCounter,
-    declare_parameters,
-    defer_signals,
-    log_lines,
-    qos_profile,
-    run_node,
-)
+from needle_plant.run_node import defer_signals, run_node
 
 if __name__ == '__main__':
     defer_signals()  # before the imports below: a stop while they load is a clean exit 0
@@ -25,9 +18,7 @@ if __name__ == '__main__':
 import sys
 from typing import Any
 
-import numpy as np
-
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry, Path
 from needle_controller.base import JointCommand, JointReading, TipEstimate
@@ -37,38 +28,31 @@ from needle_controller.params import PARAMETERS
 from needle_controller.registry import unknown_law
 from needle_planner.plan import path_from_samples  # loaded at start, not at tick 0
 from needle_plant import codecs, messages
+from needle_plant.graph_node import GraphNode
 from needle_plant.ticks import TickError, ns_to_s
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
-
-TICK_PUB = qos_profile('tick', 'pub')
-TICK_SUB = qos_profile('tick', 'sub')
-LATCHED = qos_profile('latched', 'sub')
 
 WARN_THROTTLE_S = 2.0
 TUNABLE = ('controller_type',)  # may change while running; every other parameter is read-only
 
 
-class ControllerNode(Node):
+class ControllerNode(GraphNode):
     """The switchable steering law on the node graph (node name needle_controller)."""
 
     def __init__(self) -> None:
-        super().__init__('needle_controller')
-        declare_parameters(self, PARAMETERS, tunable=TUNABLE, error=ControllerConfigError)
+        super().__init__('needle_controller', warn_period_s=WARN_THROTTLE_S)
+        self.declare(PARAMETERS, tunable=TUNABLE, error=ControllerConfigError)
         # ControllerConfigError / TickError: bad parameters, exit 2
-        self.loop = ControllerLoop(self._read_parameters())
+        self.loop = ControllerLoop(self.parameter_values(PARAMETERS))
         self.core = self.loop.core
         self._last_command_msg: JointState | None = None
-        self.drops = DropCounter(self, warn_period_s=WARN_THROTTLE_S)
-        self._cmd_pub = self.create_publisher(JointState, '/needle/joint_commands', TICK_PUB)
-        self._state_pub = self.create_publisher(
-            DiagnosticArray, '/needle/controller/state', TICK_PUB
-        )
-        self.drops.subscribe(Odometry, '/needle/tip_estimate', self._on_estimate, TICK_SUB)
-        self.drops.subscribe(JointState, '/needle/joint_states', self._on_joints, TICK_SUB)
-        self.drops.subscribe(Path, '/needle/desired_path', self._on_path, LATCHED)
-        self.drops.subscribe(PointStamped, '/needle/target', self._on_target, LATCHED)
+        self._cmd_pub = self.publisher('/needle/joint_commands')
+        self._state_pub = self.publisher('/needle/controller/state')
+        self.subscribe('/needle/tip_estimate', self._on_estimate)
+        self.subscribe('/needle/joint_states', self._on_joints)
+        self.subscribe('/needle/desired_path', self._on_path)
+        self.subscribe('/needle/target', self._on_target)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f'controller_type {self.core.law_name}, control period {self.core.dt_s} s, '
@@ -81,13 +65,6 @@ class ControllerNode(Node):
         why = getattr(self.core.law, 'reaching_warning', None)
         if why:
             self.get_logger().warning(f'{self.core.law_name}: {why}')
-
-    def _read_parameters(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for name in PARAMETERS:
-            value = self.get_parameter(name).value
-            out[name] = list(value) if isinstance(value, (tuple, np.ndarray)) else value
-        return out
 
     def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
         """controller_type may change while running (the rest is read-only by its descriptor)."""
@@ -128,16 +105,12 @@ class ControllerNode(Node):
         self._handle(self.loop.joints(codecs.stamp_ns(msg.header), joints))
 
     def _on_path(self, msg: Path) -> None:
-        n = len(msg.poses)
-        points = np.array(
-            [[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z] for ps in msg.poses],
-            dtype=float,
-        ).reshape(n, 3)
-        if n < 2 or not np.all(np.isfinite(points)):
-            self.drops.count('/needle/desired_path', f'{n} poses, need >= 2 finite ones')
+        try:
+            points, stamps_s = codecs.path(msg)
+        except codecs.MessageError as err:
+            self.drops.count('/needle/desired_path', str(err))
             return
-        stamps = np.array([codecs.stamp_ns(ps.header) for ps in msg.poses], dtype=np.int64)
-        stamps_s = None if not np.any(stamps) else stamps * 1e-9
+        n = len(points)
         try:
             path = path_from_samples(points, stamps_s)
         except (ImportError, ValueError) as err:
@@ -148,18 +121,19 @@ class ControllerNode(Node):
         self._handle(self.loop.set_path(path))
 
     def _on_target(self, msg: PointStamped) -> None:
-        t = np.array([msg.point.x, msg.point.y, msg.point.z], dtype=float)
-        if not np.all(np.isfinite(t)):
-            self.drops.count('/needle/target', f'non-finite point {t.tolist()}')
+        try:
+            target = codecs.point(msg)
+        except codecs.MessageError as err:
+            self.drops.count('/needle/target', str(err))
             return
-        self._handle(self.loop.set_target(t))
+        self._handle(self.loop.set_target(target))
 
     # ------------------------------------------------------------------ outputs
 
     def _handle(self, out: Output) -> None:
         for topic, why in out.refused:
             self.drops.count(f'/needle/{topic}', why)
-        log_lines(self.get_logger(), out.log, WARN_THROTTLE_S)
+        self.log(out.log, WARN_THROTTLE_S)
         if out.resend and self._last_command_msg is not None:
             self._cmd_pub.publish(self._last_command_msg)  # the plant re-sent this tick
         for t_ns, cmd, values in out.commands:

@@ -9,13 +9,7 @@ target_update_period_s of sim time (the node clock follows /clock).
 
 from __future__ import annotations
 
-from needle_plant.run_node import (
-    DropCounter,
-    declare_parameters,
-    defer_signals,
-    qos_profile,
-    run_node,
-)
+from needle_plant.run_node import defer_signals, run_node
 
 if __name__ == '__main__':
     defer_signals()  # before the imports below: a stop while they load is a clean exit 0
@@ -27,12 +21,9 @@ from nav_msgs.msg import Path
 from needle_planner.errors import PlannerConfigError
 from needle_planner.params import PARAMETERS
 from needle_planner.plan import Plan, build_plan
+from needle_plant.graph_node import GraphNode
 from needle_plant.ticks import ns_to_stamp
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
 from visualization_msgs.msg import Marker, MarkerArray
-
-LATCHED = qos_profile('latched', 'pub')
 
 TISSUE_FRAME = 'tissue'
 
@@ -76,30 +67,27 @@ def obstacles_msg(plan: Plan) -> MarkerArray:
     return MarkerArray(markers=markers)
 
 
-class PlannerNode(Node):
+class PlannerNode(GraphNode):
     """Publishes the plan (path, target, obstacles) on latched topics."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('needle_planner', **kwargs)
         try:
             # every planner parameter is read-only: the plan is published once, latched
-            values = declare_parameters(self, PARAMETERS, error=PlannerConfigError)
+            values = self.declare(PARAMETERS, error=PlannerConfigError)
             self.plan = build_plan(values)
         except PlannerConfigError:
             self.destroy_node()
             raise
-        self.drops = DropCounter(self)
-        self._path_pub = self.create_publisher(Path, '/needle/desired_path', LATCHED)
-        self._target_pub = self.create_publisher(PointStamped, '/needle/target', LATCHED)
-        self._obstacles_pub = self.create_publisher(MarkerArray, '/needle/obstacles', LATCHED)
+        self._path_pub = self.publisher('/needle/desired_path')
+        self._target_pub = self.publisher('/needle/target')
+        self._obstacles_pub = self.publisher('/needle/obstacles')
         self._clock_sub = None
         if self.get_parameter('use_sim_time').value:
             # With sim time the plan goes out when simulated time starts (the first /clock):
             # by then every subscriber, the bag recorder included, is matched, so a latched
             # message does not depend on the late-joiner history fetch racing the publication.
-            self._clock_sub = self.drops.subscribe(
-                ClockMsg, '/clock', self._on_first_clock, qos_profile('clock', 'sub')
-            )
+            self._clock_sub = self.subscribe('/clock', self._on_first_clock)
             self.get_logger().info(
                 f'plan ready ({len(self.plan.samples)} path samples): published when simulated '
                 'time starts (the first /clock)'

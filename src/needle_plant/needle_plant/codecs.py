@@ -15,6 +15,9 @@ Rules:
 - a pose has a finite position and a finite quaternion of unit length (within
   :data:`UNIT_QUATERNION_TOL`), converted with :func:`needle_plant.kinematics.
   rotation_from_quaternion` (every consumer sees the same R);
+- a desired path (nav_msgs/Path) has at least two poses with finite positions; its pose stamps
+  are the sample times of a time-parametrised path, all zero for a depth-parametrised one;
+- a target (geometry_msgs/PointStamped) has a finite point;
 - a tip estimate (nav_msgs/Odometry) has a finite position and velocity, a 6 x 6 pose
   covariance whose rotation block is ``-1`` on the diagonal when the orientation is not
   estimated, and otherwise a pose orientation as above.
@@ -24,7 +27,7 @@ from __future__ import annotations
 
 import math
 import struct
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,6 +47,8 @@ __all__ = [
     'estimate',
     'joint_command',
     'joint_state',
+    'path',
+    'point',
     'pose',
     'stamp_ns',
 ]
@@ -130,6 +135,36 @@ def pose(msg: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
             f'1), got |q| = {norm:.6g}'
         )
     return p, rotation_from_quaternion(*q)
+
+
+def path(msg: Any) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """(points (n, 3) [m], sample times (n,) [s] or None) of a nav_msgs/Path desired path (None:
+    every pose stamp is zero, a depth-parametrised path).
+
+    Raises:
+        MessageError: fewer than two poses, or a non-finite position.
+    """
+    n = len(msg.poses)
+    points = np.array(
+        [[ps.pose.position.x, ps.pose.position.y, ps.pose.position.z] for ps in msg.poses],
+        dtype=float,
+    ).reshape(n, 3)
+    if n < 2 or not np.all(np.isfinite(points)):
+        raise MessageError(f'{n} poses, need >= 2 finite ones')
+    stamps = np.array([stamp_ns(ps.header) for ps in msg.poses], dtype=np.int64)
+    return points, None if not np.any(stamps) else cast('NDArray[np.float64]', stamps * 1e-9)
+
+
+def point(msg: Any) -> NDArray[np.float64]:
+    """The point (3,) [m] of a geometry_msgs/PointStamped.
+
+    Raises:
+        MessageError: a non-finite coordinate.
+    """
+    t = np.array([msg.point.x, msg.point.y, msg.point.z], dtype=float)
+    if not np.all(np.isfinite(t)):
+        raise MessageError(f'non-finite point {t.tolist()}')
+    return t
 
 
 def estimate(

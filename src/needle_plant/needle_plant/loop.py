@@ -19,7 +19,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from needle_plant.errors import CommandError
+from needle_plant.errors import CommandError, PlantConfigError
+from needle_plant.params import RUNTIME_TUNABLE, validate
 from needle_plant.sim import WATCHDOG_COMMAND, PlantSim
 from needle_plant.ticks import NS_PER_S
 
@@ -60,6 +61,33 @@ class PlantLoop:
         if dict(values) != self.sim.params:
             self.sim = PlantSim(dict(values))
         self.started = True
+
+    def change_parameters(
+        self, current: Mapping[str, Any], changes: Mapping[str, Any]
+    ) -> str | None:
+        """A parameter set request: `changes` (name -> value) over the `current` values. Return
+        why it is refused, or None when it is accepted.
+
+        Before the start every parameter may change (the start reads them all again); while
+        running only RUNTIME_TUNABLE ones, and a new realtime_factor takes effect at once (the
+        node then restarts its pacer with ``sim.params['realtime_factor']``).
+        """
+        if not changes:
+            return None
+        if self.started:
+            refused = sorted(n for n in changes if n not in RUNTIME_TUNABLE)
+            if refused:
+                return (
+                    f'{", ".join(refused)}: read-only while running '
+                    f'(tunable: {", ".join(RUNTIME_TUNABLE)})'
+                )
+        try:
+            new = validate({**current, **changes})
+        except PlantConfigError as err:
+            return str(err)
+        if self.started and 'realtime_factor' in changes:
+            self.sim.params['realtime_factor'] = new['realtime_factor']
+        return None
 
     def preroll_due(self, now_ns: int, period_s: float) -> bool:
         """Whether the pre-start /clock of 1 ns is due at steady time `now_ns` (one every

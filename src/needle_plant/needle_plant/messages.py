@@ -27,6 +27,7 @@ __all__ = [
     'TISSUE_FRAME',
     'clock',
     'diagnostics',
+    'estimate_covariances',
     'joint_state',
     'odometry',
     'pose_stamped',
@@ -121,6 +122,27 @@ def odometry(
     lin.x, lin.y, lin.z = (float(x) for x in v)
     msg.twist.covariance = np.asarray(twist_cov, dtype=float).reshape(-1).tolist()
     return msg
+
+
+def estimate_covariances(
+    position_cov: NDArray[np.float64],
+    velocity_cov: NDArray[np.float64],
+    rotation_cov: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The 6 x 6 pose and twist covariances of a tip estimate (nav_msgs/Odometry).
+
+    Rows and columns: x, y, z, rotation about x, y, z. The pose covariance holds the position
+    block (3, 3) [m^2] and the rotation block (3, 3) [rad^2], which is ``-1`` on the diagonal
+    when the orientation is not estimated (`rotation_cov` None: the rule
+    :func:`needle_plant.codecs.estimate` reads); the twist covariance holds the linear
+    velocity block (3, 3) [m^2/s^2], zeros elsewhere.
+    """
+    pose_cov = np.zeros((6, 6))
+    pose_cov[:3, :3] = position_cov
+    pose_cov[3:, 3:] = -np.eye(3) if rotation_cov is None else rotation_cov
+    twist_cov = np.zeros((6, 6))
+    twist_cov[:3, :3] = velocity_cov
+    return pose_cov, twist_cov
 
 
 def diagnostics(

@@ -12,35 +12,23 @@ clock follows the /clock this node publishes.
 
 from __future__ import annotations
 
-from needle_plant.run_node import (
-    DropCounter,
-    declare_parameters,
-    defer_signals,
-    log_lines,
-    qos_profile,
-    run_node,
-)
+from needle_plant.run_node import defer_signals, run_node
 
 if __name__ == '__main__':
     defer_signals()  # before the imports below: a stop while they load is a clean exit 0
 
 import sys
 
-from geometry_msgs.msg import PoseStamped
 from needle_plant import codecs, messages
 from needle_plant.errors import PlantConfigError
+from needle_plant.graph_node import GraphNode
 from needle_plant.loop import PlantLoop, Step
-from needle_plant.params import PARAMETERS, RUNTIME_TUNABLE, validate
+from needle_plant.params import PARAMETERS, validate
 from needle_plant.ticks import NS_PER_S
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-from tf2_msgs.msg import TFMessage
-
-TICK_PUB = qos_profile('tick', 'pub')
 
 TISSUE_FRAME = 'tissue'
 TIP_FRAME = 'needle_tip'
@@ -52,36 +40,29 @@ PREROLL_CLOCK_NS = 1
 PREROLL_PERIOD_S = 0.5
 
 
-class PlantNode(Node):
+class PlantNode(GraphNode):
     """The simulated robot and tissue; publishes sim time and the plant state per tick."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('needle_plant', **kwargs)
         try:
             # settable until ~/start (the plant's own rule below), so no read_only descriptor
-            values = declare_parameters(self, PARAMETERS, read_only=False, error=PlantConfigError)
+            values = self.declare(PARAMETERS, read_only=False, error=PlantConfigError)
             self.loop = PlantLoop(values)
         except PlantConfigError:
             self.destroy_node()
             raise
-        self.drops = DropCounter(self)
         self._last_publish_ns: int | None = None  # steady clock
         self._pacer = None
 
-        self._clock_pub = self.create_publisher(ClockMsg, '/clock', qos_profile('clock', 'pub'))
-        self._joint_pub = self.create_publisher(JointState, '/needle/joint_states', TICK_PUB)
-        self._truth_pub = self.create_publisher(
-            PoseStamped, '/needle/tip_pose/ground_truth', TICK_PUB
-        )
-        self._tf_pub = self.create_publisher(TFMessage, '/tf', TICK_PUB)
+        self._clock_pub = self.publisher('/clock')
+        self._joint_pub = self.publisher('/needle/joint_states')
+        self._truth_pub = self.publisher('/needle/tip_pose/ground_truth')
+        self._tf_pub = self.publisher('/tf')
         # the EM coil's true pose for the tracker's EM model (published when the coil is
         # offset behind the tip: only the plant knows the shaft inside the moving tissue)
-        self._coil_pub = self.create_publisher(
-            PoseStamped, '/needle/em_coil_pose/ground_truth', TICK_PUB
-        )
-        self.drops.subscribe(
-            JointState, COMMAND_TOPIC, self._on_command, qos_profile('tick', 'sub')
-        )
+        self._coil_pub = self.publisher('/needle/em_coil_pose/ground_truth')
+        self.subscribe(COMMAND_TOPIC, self._on_command)
         self.create_service(Trigger, '~/start', self._on_start)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -99,29 +80,13 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ parameters
 
-    def _parameter_values(self) -> dict:
-        return {name: self.get_parameter(name).value for name in PARAMETERS}
-
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters if p.name in PARAMETERS}
-        if not changes:
-            return SetParametersResult(successful=True)
-        if self.loop.started:
-            refused = sorted(n for n in changes if n not in RUNTIME_TUNABLE)
-            if refused:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f'{", ".join(refused)}: read-only while running '
-                    f'(tunable: {", ".join(RUNTIME_TUNABLE)})',
-                )
-        try:
-            new = validate({**self._parameter_values(), **changes})
-        except PlantConfigError as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        if self.loop.started and 'realtime_factor' in changes:
-            self.loop.sim.params['realtime_factor'] = new['realtime_factor']
-            if self._pacer is not None:
-                self._start_pacer(new['realtime_factor'])
+        why = self.loop.change_parameters(self.parameter_values(PARAMETERS), changes)
+        if why is not None:
+            return SetParametersResult(successful=False, reason=why)
+        if self.loop.started and 'realtime_factor' in changes and self._pacer is not None:
+            self._start_pacer(self.loop.sim.params['realtime_factor'])
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ start
@@ -142,7 +107,7 @@ class PlantNode(Node):
         return response
 
     def _start(self) -> None:
-        self.loop.start(validate(self._parameter_values()))
+        self.loop.start(validate(self.parameter_values(PARAMETERS)))
         self.get_logger().info(f'insertion started ({self.loop.sim.params["pacing"]} pacing)')
         self._publish_tick()
         if not self.loop.lockstep:
@@ -189,7 +154,7 @@ class PlantNode(Node):
         self._last_publish_ns = self._steady.now().nanoseconds
 
     def _handle(self, step: Step) -> None:
-        log_lines(self.get_logger(), step.log)
+        self.log(step.log)
         if step.rejected is not None:  # warned (throttled) through step.log
             t_ns, why = step.rejected
             self.drops.count(COMMAND_TOPIC, f'stamp {t_ns} ns: {why}', log=False)

@@ -8,13 +8,7 @@ both with the stamp of the pose. Bad poses (NaN, off the tick grid) are counted 
 
 from __future__ import annotations
 
-from needle_plant.run_node import (
-    DropCounter,
-    declare_parameters,
-    defer_signals,
-    qos_profile,
-    run_node,
-)
+from needle_plant.run_node import defer_signals, run_node
 
 if __name__ == '__main__':
     defer_signals()  # before the imports below: a stop while they load is a clean exit 0
@@ -22,28 +16,25 @@ if __name__ == '__main__':
 import sys
 
 from geometry_msgs.msg import PoseStamped
+from needle_plant import messages
+from needle_plant.graph_node import GraphNode
 from needle_plant.lockstep import OLD, TickBuffer
 from needle_plant.ticks import frames_per_tick, is_frame_tick, period_ns, tick_index
 from needle_tracker.chain import ImagerCore
 from needle_tracker.errors import NeedleTrackerError, TrackerConfigError
-from needle_tracker.msg_conv import image_msg, pose_from_msg, stamp_msg, stamp_ns
+from needle_tracker.msg_conv import image_msg, pose_from_msg, stamp_ns
 from needle_tracker.params import IMAGER_PARAMETERS, validate_imager
-from rclpy.node import Node
-from sensor_msgs.msg import Image
-
-TICK_PUB = qos_profile('tick', 'pub')
-TICK_SUB = qos_profile('tick', 'sub')
 
 WARN_THROTTLE_S = 2.0
 
 
-class ImagerNode(Node):
+class ImagerNode(GraphNode):
     """Renders a frame from the ground-truth pose of every frame tick."""
 
     def __init__(self) -> None:
-        super().__init__('needle_imager')
+        super().__init__('needle_imager', warn_period_s=WARN_THROTTLE_S)
         # every imager parameter shapes the images already drawn: all read-only
-        values = declare_parameters(self, IMAGER_PARAMETERS, error=TrackerConfigError)
+        values = self.declare(IMAGER_PARAMETERS, error=TrackerConfigError)
         self.params = validate_imager(values)  # TrackerConfigError -> main exits 2
         self.core = ImagerCore(self.params)
         self.dt_ns = period_ns('control_period_s', self.params['control_period_s'])
@@ -54,11 +45,10 @@ class ImagerNode(Node):
         self._last_frame_msgs: tuple | None = None  # (image, probe pose) of the last frame tick
         self.frames = 0
         self.bad_messages = 0
-        self.drops = DropCounter(self, warn_period_s=WARN_THROTTLE_S)
 
-        self.image_pub = self.create_publisher(Image, '/ultrasound/image', TICK_PUB)
-        self.probe_pub = self.create_publisher(PoseStamped, '/ultrasound/probe_pose', TICK_PUB)
-        self.drops.subscribe(PoseStamped, '/needle/tip_pose/ground_truth', self.on_pose, TICK_SUB)
+        self.image_pub = self.publisher('/ultrasound/image')
+        self.probe_pub = self.publisher('/ultrasound/probe_pose')
+        self.subscribe('/needle/tip_pose/ground_truth', self.on_pose)
         self.get_logger().info(
             f'imaging every {self.n_per_frame} ticks of {self.params["control_period_s"]} s, '
             f'probe lag {self.params["probe_lag_m"]} m'
@@ -102,11 +92,7 @@ class ImagerNode(Node):
         frame = self.core.render(t_s)
         image = image_msg(frame.image, 'mono8', t_ns, 'us_probe')
         self.image_pub.publish(image)
-        probe = PoseStamped()
-        probe.header.stamp = stamp_msg(t_ns)
-        probe.header.frame_id = 'tissue'
-        probe.pose.position.z = float(frame.probe_depth_m)
-        probe.pose.orientation.w = 1.0
+        probe = messages.pose_stamped(t_ns, (0.0, 0.0, frame.probe_depth_m), messages.IDENTITY)
         self.probe_pub.publish(probe)
         self._last_frame_msgs = (image, probe)
         self.frames += 1

@@ -17,28 +17,24 @@ stamp off the grid) are counted, warned about (throttled) and skipped.
 
 from __future__ import annotations
 
-from needle_plant.run_node import (
-    DropCounter,
-    declare_parameters,
-    defer_signals,
-    qos_profile,
-    run_node,
-)
+from needle_plant.run_node import defer_signals, run_node
 
 if __name__ == '__main__':
     defer_signals()  # before the imports below: a stop while they load is a clean exit 0
 
 import sys
-from typing import cast
+from collections.abc import Callable
+from typing import Any, cast
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from needle_plant import codecs, messages
+from needle_plant.graph_node import GraphNode
 from needle_tracker.chain import TrackOutput
 from needle_tracker.errors import NeedleTrackerError, TrackerConfigError
 from needle_tracker.loop import Output, TrackerLoop
@@ -46,12 +42,7 @@ from needle_tracker.msg_conv import image_msg, mono8_from_msg, pose_from_msg, st
 from needle_tracker.params import TRACKER_BOUNDS as BOUNDS
 from needle_tracker.params import TRACKER_PARAMETERS, validate_tracker
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
-from tf2_msgs.msg import TFMessage
-
-TICK_PUB = qos_profile('tick', 'pub')
-TICK_SUB = qos_profile('tick', 'sub')
 
 WARN_THROTTLE_S = 2.0
 ESTIMATE_FRAME = 'needle_tip_estimate'
@@ -63,13 +54,29 @@ _LEVEL = {
 }
 
 
-class TrackerNode(Node):
+def _joints(msg: JointState) -> NDArray[np.float64]:
+    """(insertion_m, rotation_rad, insertion_mps, rotation_radps) of a joint state."""
+    return np.array(codecs.joint_state(msg))
+
+
+def _pose(msg: PoseStamped) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(p (3,) [m], R (3, 3)) of a pose."""
+    return pose_from_msg(msg.pose)
+
+
+def _probe_depth_m(msg: PoseStamped) -> float:
+    """The probe plane's depth z [m] of a probe pose."""
+    p, _ = pose_from_msg(msg.pose)
+    return float(p[2])
+
+
+class TrackerNode(GraphNode):
     """Decodes the tick's inputs and hands them to a TrackerLoop; publishes its estimates."""
 
     def __init__(self) -> None:
-        super().__init__('needle_tracker')
-        values = declare_parameters(
-            self, TRACKER_PARAMETERS, tunable=TUNABLE, bounds=BOUNDS, error=TrackerConfigError
+        super().__init__('needle_tracker', warn_period_s=WARN_THROTTLE_S)
+        values = self.declare(
+            TRACKER_PARAMETERS, tunable=TUNABLE, bounds=BOUNDS, error=TrackerConfigError
         )
         self.params = validate_tracker(values)  # TrackerConfigError -> main exits 2
         self.loop = TrackerLoop(self.params)
@@ -78,24 +85,21 @@ class TrackerNode(Node):
         self.debug_image = bool(self.params['debug_image'])
         self.shape = self.core.geometry.shape
         self._last_estimate_msg: Odometry | None = None  # re-sent when the plant re-sends
-        self.drops = DropCounter(self, warn_period_s=WARN_THROTTLE_S)
         self.bad_messages = 0
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        self.estimate_pub = self.create_publisher(Odometry, '/needle/tip_estimate', TICK_PUB)
-        self.status_pub = self.create_publisher(DiagnosticArray, '/needle/tracker/status', TICK_PUB)
-        self.debug_pub = self.create_publisher(Image, '/needle/tracker/debug_image', TICK_PUB)
-        self.tf_pub = self.create_publisher(TFMessage, '/tf', TICK_PUB)
-        self.drops.subscribe(JointState, '/needle/joint_states', self.on_joints, TICK_SUB)
+        self.estimate_pub = self.publisher('/needle/tip_estimate')
+        self.status_pub = self.publisher('/needle/tracker/status')
+        self.debug_pub = self.publisher('/needle/tracker/debug_image')
+        self.tf_pub = self.publisher('/tf')
+        self._input('/needle/joint_states', _joints, self.loop.joints)
         if self.feedback == 'ultrasound':
-            self.drops.subscribe(Image, '/ultrasound/image', self.on_image, TICK_SUB)
-            self.drops.subscribe(PoseStamped, '/ultrasound/probe_pose', self.on_probe, TICK_SUB)
+            self._input('/ultrasound/image', self._mono8, self.loop.image)
+            self._input('/ultrasound/probe_pose', _probe_depth_m, self.loop.probe)
         if self.feedback in ('em', 'kf', 'ground_truth'):
-            truth = '/needle/tip_pose/ground_truth'
-            self.drops.subscribe(PoseStamped, truth, self.on_truth, TICK_SUB)
+            self._input('/needle/tip_pose/ground_truth', _pose, self.loop.truth)
         if self.loop.needs_coil:
-            coil = '/needle/em_coil_pose/ground_truth'
-            self.drops.subscribe(PoseStamped, coil, self.on_coil, TICK_SUB)
+            self._input('/needle/em_coil_pose/ground_truth', _pose, self.loop.coil)
         self.get_logger().info(
             f'feedback {self.feedback}, frames every {self.loop.n_per_frame} ticks, '
             f'trigger {self.params["trigger"]}'
@@ -122,50 +126,25 @@ class TrackerNode(Node):
         self.bad_messages += 1
         self.drops.count(topic, why)
 
-    def on_joints(self, msg: JointState) -> None:
-        t_ns = stamp_ns(msg.header)
-        try:
-            q = np.array(codecs.joint_state(msg))
-        except codecs.MessageError as err:
-            self._bad('/needle/joint_states', f'at {t_ns} ns: {err}')
-            return
-        self._handle(self.loop.joints(t_ns, q))
+    def _input(
+        self, topic: str, decode: Callable[[Any], Any], feed: Callable[[int, Any], Output]
+    ) -> None:
+        """Subscribe to `topic`: each message is decoded (a bad one is counted, warned about
+        and skipped), then fed to the loop with its stamp [ns]."""
 
-    def on_image(self, msg: Image) -> None:
-        t_ns = stamp_ns(msg.header)
-        try:
-            image = mono8_from_msg(msg, self.shape)
-        except NeedleTrackerError as err:
-            self._bad('/ultrasound/image', f'at {t_ns} ns: {err}')
-            return
-        self._handle(self.loop.image(t_ns, image))
+        def on_message(msg: Any) -> None:
+            t_ns = stamp_ns(msg.header)
+            try:
+                value = decode(msg)
+            except (NeedleTrackerError, codecs.MessageError) as err:
+                self._bad(topic, f'at {t_ns} ns: {err}')
+                return
+            self._handle(feed(t_ns, value))
 
-    def on_probe(self, msg: PoseStamped) -> None:
-        t_ns = stamp_ns(msg.header)
-        try:
-            p, _ = pose_from_msg(msg.pose)
-        except NeedleTrackerError as err:
-            self._bad('/ultrasound/probe_pose', f'at {t_ns} ns: {err}')
-            return
-        self._handle(self.loop.probe(t_ns, float(p[2])))
+        self.subscribe(topic, on_message)
 
-    def on_truth(self, msg: PoseStamped) -> None:
-        t_ns = stamp_ns(msg.header)
-        try:
-            pose = pose_from_msg(msg.pose)
-        except NeedleTrackerError as err:
-            self._bad('/needle/tip_pose/ground_truth', f'at {t_ns} ns: {err}')
-            return
-        self._handle(self.loop.truth(t_ns, pose))
-
-    def on_coil(self, msg: PoseStamped) -> None:
-        t_ns = stamp_ns(msg.header)
-        try:
-            pose = pose_from_msg(msg.pose)
-        except NeedleTrackerError as err:
-            self._bad('/needle/em_coil_pose/ground_truth', f'at {t_ns} ns: {err}')
-            return
-        self._handle(self.loop.coil(t_ns, pose))
+    def _mono8(self, msg: Image) -> NDArray[np.uint8]:
+        return mono8_from_msg(msg, self.shape)
 
     # ------------------------------------------------------------------ outputs
 
@@ -179,11 +158,9 @@ class TrackerNode(Node):
 
     def _publish(self, t_ns: int, out: TrackOutput, *, debug: bool) -> None:
         quat = messages.quaternion(out.rotation)
-        cov = np.zeros((6, 6))
-        cov[:3, :3] = out.position_cov
-        cov[3:, 3:] = -np.eye(3) if out.rotation_cov is None else out.rotation_cov
-        tcov = np.zeros((6, 6))
-        tcov[:3, :3] = out.velocity_cov
+        cov, tcov = messages.estimate_covariances(
+            out.position_cov, out.velocity_cov, out.rotation_cov
+        )
         odom = messages.odometry(t_ns, ESTIMATE_FRAME, out.position, quat, cov, out.velocity, tcov)
         self.estimate_pub.publish(odom)
         self._last_estimate_msg = odom
