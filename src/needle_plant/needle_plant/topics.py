@@ -1,7 +1,9 @@
 """The graph in one table (ROS-free): every topic with its type, QoS kind, publisher and
 subscribers, and the QoS of each kind as plain values.
 
-Nodes build their rclpy profiles from :data:`QOS` (``needle_plant.run_node.qos_profile``),
+Nodes make their publishers and subscriptions from a topic's row
+(``needle_plant.graph_node.GraphNode``; rclpy profiles from :data:`QOS` by
+``needle_plant.run_node.qos_profile``),
 ``needle run`` derives what it waits for, the recorder's QoS override file and its expected
 counts from :data:`TOPICS`, and the README's topic table is checked against it by a test.
 
@@ -49,6 +51,17 @@ class Topic:
     optional: tuple[str, ...] = ()  # nodes that subscribe in some configurations
 
 
+def _reliable_keep_last(depth: int, durability: str) -> dict[str, dict[str, object]]:
+    """RELIABLE + KEEP_LAST `depth` with `durability`, alike for publishers and subscriptions."""
+    policies = {
+        'reliability': 'RELIABLE',
+        'history': 'KEEP_LAST',
+        'depth': depth,
+        'durability': durability,
+    }
+    return {role: dict(policies) for role in ('pub', 'sub')}
+
+
 #: QoS kind -> role ('pub' / 'sub') -> policies (rclpy enum member names; depth for KEEP_LAST)
 QOS: dict[str, dict[str, dict[str, object]]] = {
     'tick': {
@@ -60,33 +73,9 @@ QOS: dict[str, dict[str, dict[str, object]]] = {
             'durability': 'VOLATILE',
         },
     },
-    'latched': {
-        role: {
-            'reliability': 'RELIABLE',
-            'history': 'KEEP_LAST',
-            'depth': 1,
-            'durability': 'TRANSIENT_LOCAL',
-        }
-        for role in ('pub', 'sub')
-    },
-    'clock': {
-        role: {
-            'reliability': 'RELIABLE',
-            'history': 'KEEP_LAST',
-            'depth': 10,
-            'durability': 'VOLATILE',
-        }
-        for role in ('pub', 'sub')
-    },
-    'diagnostics': {
-        role: {
-            'reliability': 'RELIABLE',
-            'history': 'KEEP_LAST',
-            'depth': 10,
-            'durability': 'VOLATILE',
-        }
-        for role in ('pub', 'sub')
-    },
+    'latched': _reliable_keep_last(1, 'TRANSIENT_LOCAL'),
+    'clock': _reliable_keep_last(10, 'VOLATILE'),
+    'diagnostics': _reliable_keep_last(10, 'VOLATILE'),
 }
 
 #: the orchestrator's nodes, in their shutdown order (plant first: nothing moves after it)
