@@ -11,6 +11,8 @@ from needle_plant.errors import KinematicsError
 from needle_plant.kinematics import (
     angles_from_rotation,
     fallahi_rates,
+    finite_vector3,
+    pose_arrays,
     rotation_from_angles,
     rucker_rates,
     step_exact,
@@ -182,3 +184,29 @@ def test_quaternion_conversions_refuse_bad_input() -> None:
         rotation_from_quaternion(float('nan'), 0.0, 0.0, 1.0)
     with pytest.raises(KinematicsError, match='shape'):
         quaternion_from_rotation(np.eye(2))
+
+
+def test_pose_arrays_checks_shapes_and_finiteness_naming_the_callers_arrays() -> None:
+    R0 = np.eye(3).tolist()
+    R, p = pose_arrays(R0, [0, 0, 1], error=KinematicsError)
+    assert R.dtype == p.dtype == np.float64 and R.tolist() == R0 and p.tolist() == [0, 0, 1]
+    R, p = pose_arrays(None, None, error=KinematicsError)
+    np.testing.assert_array_equal(R, np.eye(3))
+    np.testing.assert_array_equal(p, np.zeros(3))
+    source = np.zeros(3)
+    assert pose_arrays(None, source, error=KinematicsError)[1] is not source  # a new array
+    with pytest.raises(KinematicsError, match=r'R0 must have shape \(3, 3\), got \(2, 2\)'):
+        pose_arrays(np.eye(2), None, error=KinematicsError, names=('R0', 'p0'))
+    with pytest.raises(ValueError, match=r'p must have shape \(3,\), got \(2,\)'):
+        pose_arrays(None, [0.0, 1.0], error=ValueError)
+    with pytest.raises(ValueError, match='R and p must be finite'):
+        pose_arrays(None, [np.nan, 0.0, 0.0], error=ValueError)
+    assert np.isnan(pose_arrays(None, [np.nan, 0.0, 0.0], error=ValueError, finite=False)[1][0])
+
+
+def test_finite_vector3_names_the_value() -> None:
+    np.testing.assert_array_equal(finite_vector3('v', (1, 2, 3), error=ValueError), [1, 2, 3])
+    with pytest.raises(ValueError, match=r'v must have shape \(3,\), got \(4,\)'):
+        finite_vector3('v', np.zeros(4), error=ValueError)
+    with pytest.raises(KinematicsError, match=r'v must be finite, got \[0.0, inf, 0.0\]'):
+        finite_vector3('v', [0.0, np.inf, 0.0], error=KinematicsError)

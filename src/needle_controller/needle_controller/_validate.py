@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from needle_controller.errors import ControllerConfigError, ControllerInputError
+from needle_plant.kinematics import finite_vector3
 
 #: no SI value of a law's parameters comes near this (speeds <= 1 m/s, curvatures <= 100 1/m,
 #: gains, periods): a larger magnitude is a typo or a corrupted file, not a setting
@@ -63,13 +64,8 @@ def boolean(name: str, value: Any) -> bool:
 
 
 def vector3(name: str, value: Any) -> NDArray[np.float64]:
-    """A finite array of shape (3,) from an update's input."""
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,):
-        raise ControllerInputError(f'{name} must have shape (3,), got {arr.shape}')
-    if not np.all(np.isfinite(arr)):
-        raise ControllerInputError(f'{name} must be finite, got {arr.tolist()}')
-    return arr
+    """A finite array of shape (3,) from an update's input (ControllerInputError)."""
+    return finite_vector3(name, value, error=ControllerInputError)
 
 
 def path_end(path: Any) -> float | None:

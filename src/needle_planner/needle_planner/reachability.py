@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from needle_planner.errors import PlanningError, UnreachableTargetError
+from needle_plant.kinematics import pose_arrays
 
 __all__ = [
     'RUCKER_LIVER_RADIUS_OF_CURVATURE_M',
@@ -88,18 +89,6 @@ RUCKER_LIVER_RADIUS_OF_CURVATURE_M = 0.40
 # needle_plant.tissue.rucker_deformation_profiles().
 
 
-def _pose(
-    R: ArrayLike | None, p: ArrayLike | None
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    R_arr = np.eye(3) if R is None else np.asarray(R, dtype=float)
-    p_arr = np.zeros(3) if p is None else np.asarray(p, dtype=float)
-    if R_arr.shape != (3, 3):
-        raise PlanningError(f'R must have shape (3, 3), got {R_arr.shape}')
-    if p_arr.shape != (3,):
-        raise PlanningError(f'p must have shape (3,), got {p_arr.shape}')
-    return R_arr, p_arr
-
-
 def _curvature(k: ArrayLike) -> NDArray[np.float64]:
     k_arr = np.asarray(k, dtype=float)
     if np.any(~np.isfinite(k_arr)) or np.any(k_arr <= 0.0):
@@ -120,7 +109,7 @@ def tip_frame_error(
     Returns:
         e with the shape of target [m].
     """
-    R_arr, p_arr = _pose(R, p)
+    R_arr, p_arr = pose_arrays(R, p, error=PlanningError, finite=False)
     tgt = np.asarray(target, dtype=float)
     if tgt.shape[-1:] != (3,) or tgt.ndim > 2:
         raise PlanningError(f'target must have shape (3,) or (n, 3), got {tgt.shape}')

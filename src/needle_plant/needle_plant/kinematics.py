@@ -35,6 +35,8 @@ __all__ = [
     'body_twist',
     'error_step',
     'fallahi_rates',
+    'finite_vector3',
+    'pose_arrays',
     'quaternion_from_rotation',
     'rotation_from_angles',
     'rotation_from_quaternion',
@@ -46,6 +48,45 @@ __all__ = [
 # Below this |theta| the trigonometric ratios are replaced by their Taylor
 # series; at 1e-3 the truncation error of the series (theta^6 terms) is ~1e-20.
 _SERIES_THETA = 1e-3
+
+
+def finite_vector3(name: str, value: ArrayLike, *, error: type[Exception]) -> NDArray[np.float64]:
+    """`value` as a float array of shape (3,) with finite entries (a position [m], a velocity
+    [m/s], a direction), else the caller's `error` naming `name` and what is wrong."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,):
+        raise error(f'{name} must have shape (3,), got {arr.shape}')
+    if not np.all(np.isfinite(arr)):
+        raise error(f'{name} must be finite, got {arr.tolist()}')
+    return arr
+
+
+def pose_arrays(
+    R: ArrayLike | None,
+    p: ArrayLike | None,
+    *,
+    error: type[Exception],
+    names: tuple[str, str] = ('R', 'p'),
+    finite: bool = True,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A tip pose given at an API boundary, checked: (R (3, 3), p (3,) [m]) as new float arrays.
+
+    Args:
+        R, p: orientation and position; None stands for the identity / the origin.
+        error: the caller's exception class, raised with a message naming the array.
+        names: what the caller calls R and p (its argument names).
+        finite: also refuse non-finite entries.
+    """
+    r_name, p_name = names
+    R_arr = np.eye(3) if R is None else np.array(R, dtype=float)
+    p_arr = np.zeros(3) if p is None else np.array(p, dtype=float)
+    if R_arr.shape != (3, 3):
+        raise error(f'{r_name} must have shape (3, 3), got {R_arr.shape}')
+    if p_arr.shape != (3,):
+        raise error(f'{p_name} must have shape (3,), got {p_arr.shape}')
+    if finite and not (np.all(np.isfinite(R_arr)) and np.all(np.isfinite(p_arr))):
+        raise error(f'{r_name} and {p_name} must be finite')
+    return R_arr, p_arr
 
 
 def _ratios(theta: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from needle_plant.displacement import DisplacementField
 from needle_plant.errors import KinematicsError, RobotError
 from needle_plant.history import ShaftHistory
-from needle_plant.kinematics import unicycle_increment
+from needle_plant.kinematics import pose_arrays, unicycle_increment
 from needle_plant.realism import PlantRealism
 from needle_plant.robot import Robot, RobotConfig
 from needle_plant.tissue import Tissue
@@ -120,14 +120,7 @@ class NeedlePlant:
                 )
             self.robot = Robot(config)
         self.servo_period_s = self.robot.servo_period_s
-        R = np.eye(3) if R0 is None else np.array(R0, dtype=float)
-        p = np.zeros(3) if p0 is None else np.array(p0, dtype=float)
-        if R.shape != (3, 3):
-            raise KinematicsError(f'R0 must have shape (3, 3), got {R.shape}')
-        if p.shape != (3,):
-            raise KinematicsError(f'p0 must have shape (3,), got {p.shape}')
-        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(p))):
-            raise KinematicsError('R0 and p0 must be finite')
+        R, p = pose_arrays(R0, p0, error=KinematicsError, names=('R0', 'p0'))
         if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
             raise KinematicsError(f'R0 must be a rotation matrix, got {R.tolist()}')
         roll = float(roll_offset_rad)

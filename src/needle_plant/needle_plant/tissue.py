@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from needle_plant.errors import TissueError
+from needle_plant.kinematics import finite_vector3
 
 __all__ = [
     'BROKEN_PRESETS',
@@ -48,15 +49,6 @@ def _finite(name: str, value: float) -> float:
     if not math.isfinite(value):
         raise TissueError(f'{name} must be finite, got {value}')
     return value
-
-
-def _vector3(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,):
-        raise TissueError(f'{name} must have shape (3,), got {arr.shape}')
-    if not np.all(np.isfinite(arr)):
-        raise TissueError(f'{name} must be finite, got {arr.tolist()}')
-    return arr
 
 
 @dataclass(frozen=True)
@@ -232,7 +224,7 @@ class RampHoldMotion(MotionProfile):
     """
 
     def __init__(self, displacement_m: ArrayLike, t_start_s: float, t_end_s: float) -> None:
-        self.displacement_m = _vector3('displacement_m', displacement_m)
+        self.displacement_m = finite_vector3('displacement_m', displacement_m, error=TissueError)
         self.t_start_s = _finite('t_start_s', t_start_s)
         self.t_end_s = _finite('t_end_s', t_end_s)
         if self.t_end_s <= self.t_start_s:
@@ -263,7 +255,7 @@ class SinusoidalMotion(MotionProfile):
     """Periodic (breathing-like) motion ``amplitude_m * sin(2 pi t / period_s + phase_rad)``."""
 
     def __init__(self, amplitude_m: ArrayLike, period_s: float, phase_rad: float = 0.0) -> None:
-        self.amplitude_m = _vector3('amplitude_m', amplitude_m)
+        self.amplitude_m = finite_vector3('amplitude_m', amplitude_m, error=TissueError)
         self.period_s = _finite('period_s', period_s)
         if self.period_s <= 0:
             raise TissueError(f'period_s must be > 0, got {self.period_s}')
@@ -333,7 +325,7 @@ def rucker_deformation_profiles(
     f0, f1 = (_finite('ramp_fraction', f) for f in ramp_fraction)
     if not 0.0 <= f0 < f1 <= 1.0:
         raise TissueError(f'ramp_fraction must satisfy 0 <= start < end <= 1, got ({f0}, {f1})')
-    d = _vector3('direction', direction)
+    d = finite_vector3('direction', direction, error=TissueError)
     norm = float(np.linalg.norm(d))
     if norm == 0.0:
         raise TissueError('direction must be non-zero, got [0.0, 0.0, 0.0]')

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from needle_plant.kinematics import pose_arrays
 from needle_tracker.errors import TrackerConfigError
 
 __all__ = [
@@ -192,14 +193,7 @@ class EMSensor:
             p: True tip position (3,) [m].
             stamp_s: Time of the reading [s]; by default count * period_s.
         """
-        R = np.asarray(R, dtype=float)
-        p = np.asarray(p, dtype=float)
-        if R.shape != (3, 3):
-            raise TrackerConfigError(f'R must have shape (3, 3), got {R.shape}')
-        if p.shape != (3,):
-            raise TrackerConfigError(f'p must have shape (3,), got {p.shape}')
-        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(p))):
-            raise TrackerConfigError('R and p must be finite')
+        R, p = pose_arrays(R, p, error=TrackerConfigError)
         stamp = self.count * self.period_s if stamp_s is None else float(stamp_s)
         self.count += 1
         t = R[:, 2] / np.linalg.norm(R[:, 2])
