@@ -59,12 +59,17 @@ class AxisMode:
     VELOCITY = 'velocity'
 
 
-def _real(name: str, value: float) -> float:
+def _real(name: str, value: float, *, nan_unused: bool = False) -> float:
+    """`value` as a float, NaN refused; with `nan_unused` (a command: NaN = unused) NaN is kept
+    and an infinity refused instead."""
     try:
         value = float(value)
     except (TypeError, ValueError) as err:
-        raise RobotError(f'{name} must be a real number, got {value!r}') from err
-    if math.isnan(value):
+        what = 'a real number or NaN' if nan_unused else 'a real number'
+        raise RobotError(f'{name} must be {what}, got {value!r}') from err
+    if nan_unused and math.isinf(value):
+        raise RobotError(f'{name} must be finite or NaN (unused), got {value}')
+    if not nan_unused and math.isnan(value):
         raise RobotError(f'{name} must not be NaN, got {value}')
     return value
 
@@ -248,8 +253,8 @@ class MotorAxis:
             RobotError: infinite or non-numeric values.
         """
         name = self.config.name
-        pos = _real_or_nan(f'{name} position command', position)
-        vel = _real_or_nan(f'{name} velocity command', velocity)
+        pos = _real(f'{name} position command', position, nan_unused=True)
+        vel = _real(f'{name} velocity command', velocity, nan_unused=True)
         vel_c = math.nan if math.isnan(vel) else max(-self._vmax, min(self._vmax, vel))
         if not math.isnan(pos):
             if self.mode != AxisMode.POSITION:
@@ -340,16 +345,6 @@ class MotorAxis:
         if t1 <= t0:
             return 0.0
         return (self._quantise(x1) - self._quantise(x0)) / (t1 - t0)
-
-
-def _real_or_nan(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as err:
-        raise RobotError(f'{name} must be a real number or NaN, got {value!r}') from err
-    if math.isinf(value):
-        raise RobotError(f'{name} must be finite or NaN (unused), got {value}')
-    return value
 
 
 @dataclass(frozen=True)
@@ -461,8 +456,8 @@ class _IdealAxis:
         self._target = math.nan
 
     def command(self, position: float = math.nan, velocity: float = math.nan) -> None:
-        position = _real_or_nan('position', position)
-        velocity = _real_or_nan('velocity', velocity)
+        position = _real('position', position, nan_unused=True)
+        velocity = _real('velocity', velocity, nan_unused=True)
         self._target = position
         self.v = 0.0 if math.isnan(velocity) else velocity
 
