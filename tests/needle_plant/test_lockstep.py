@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import pytest
 
-from needle_plant.lockstep import DUPLICATE, OFF_GRID, OLD, STORED, TOO_FAR, TickBuffer
+from needle_plant.lockstep import (
+    DUPLICATE,
+    OFF_GRID,
+    OLD,
+    STORED,
+    TOO_FAR,
+    LoopOutput,
+    TickBuffer,
+)
 from needle_plant.ticks import TickError
 
 DT = 10_000_000
@@ -52,3 +60,21 @@ def test_before_the_first_tick_one_window_of_stamps_per_kind() -> None:
 def test_bad_configuration_is_refused(dt: int, window: int) -> None:
     with pytest.raises(TickError):
         TickBuffer(dt, ('a',), window_ticks=window)
+
+
+def test_store_names_refused_stamps_and_drops_old_ones_silently() -> None:
+    buf = TickBuffer(DT, ('joints',), window_ticks=2)
+    out = LoopOutput()
+    assert buf.store('joints', 0, 'j0', out, '/needle/joint_states')
+    buf.done(0)
+    assert not buf.store('joints', 0, 'again', out, '/needle/joint_states')  # old: silent
+    assert not buf.store('joints', 5, 'x', out, '/needle/joint_states')
+    assert not buf.store('joints', 3 * DT, 'x', out, '/needle/joint_states')
+    assert out.refused == [
+        ('/needle/joint_states', f'stamp 5 ns is off grid (tick grid {DT} ns, last tick 0)'),
+        (
+            '/needle/joint_states',
+            f'stamp {3 * DT} ns is too far (tick grid {DT} ns, last tick 0)',
+        ),
+    ]
+    assert not out.resend

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from needle_controller.base import DesiredPathLike, JointCommand, JointReading, TipEstimate
 from needle_controller.errors import NeedleControllerError
 from needle_controller.switching import ControllerCore
-from needle_plant.lockstep import OFF_GRID, OLD, STORED, TOO_FAR, TickBuffer
+from needle_plant.lockstep import OLD, LoopOutput, TickBuffer
 from needle_plant.ticks import ns_to_s, period_ns
 
 __all__ = ['MAX_BUFFERED', 'ControllerLoop', 'Output']
@@ -37,13 +37,11 @@ MAX_BUFFERED = 200
 
 
 @dataclass
-class Output:
-    """What one input led to: commands to publish, messages to log, inputs refused."""
+class Output(LoopOutput):
+    """What one input led to: commands to publish, messages to log (and inputs refused)."""
 
     commands: list[tuple[int, JointCommand, dict[str, float]]] = field(default_factory=list)
     log: list[tuple[str, str]] = field(default_factory=list)  # (level, text)
-    refused: list[tuple[str, str]] = field(default_factory=list)  # (input, why)
-    resend: bool = False
 
 
 class ControllerLoop:
@@ -66,22 +64,10 @@ class ControllerLoop:
 
     # ------------------------------------------------------------------ inputs
 
-    def _store(self, kind: str, t_ns: int, value: Any, out: Output) -> bool:
-        outcome = self.inputs.put(kind, t_ns, value)
-        if outcome in (OFF_GRID, TOO_FAR):
-            out.refused.append(
-                (
-                    'tip_estimate' if kind == 'estimate' else 'joint_states',
-                    f'stamp {t_ns} ns is {outcome.replace("_", " ")} (tick grid {self.dt_ns} ns, '
-                    f'last tick {self.inputs.last_ns})',
-                )
-            )
-        return outcome == STORED
-
     def estimate(self, t_ns: int, est: TipEstimate) -> Output:
         """A valid tip estimate of tick t_ns."""
         out = Output()
-        if not self._store('estimate', t_ns, est, out):
+        if not self.inputs.store('estimate', t_ns, est, out, 'tip_estimate'):
             return out
         if self.last_estimate_ns is None or t_ns > self.last_estimate_ns:
             self.last_estimate_ns, self.last_estimate = t_ns, est
@@ -94,7 +80,7 @@ class ControllerLoop:
         if self.inputs.check(t_ns) == OLD:
             out.resend = t_ns == self.inputs.last_ns  # the plant re-sent this tick
             return out
-        if not self._store('joints', t_ns, joints, out):
+        if not self.inputs.store('joints', t_ns, joints, out, 'joint_states'):
             return out
         t_s = ns_to_s(t_ns)
         was_tripped = self.core.tripped

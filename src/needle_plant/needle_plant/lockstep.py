@@ -18,17 +18,32 @@ keeps those inputs by kind and stamp, with the rules every such node shares:
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from typing import Any
 
 from needle_plant.ticks import TickError, tick_index
 
-__all__ = ['DUPLICATE', 'OFF_GRID', 'OLD', 'STORED', 'TOO_FAR', 'TickBuffer']
+__all__ = ['DUPLICATE', 'OFF_GRID', 'OLD', 'STORED', 'TOO_FAR', 'LoopOutput', 'TickBuffer']
 
 STORED = 'stored'
 OLD = 'old'
 DUPLICATE = 'duplicate'
 OFF_GRID = 'off_grid'
 TOO_FAR = 'too_far'
+
+
+@dataclass
+class LoopOutput:
+    """What one input to a node's ROS-free loop led to, besides the loop's own results.
+
+    Attributes:
+        refused: (topic or input, why) of the inputs refused (the node counts and warns).
+        resend: the input was the plant re-sending the last computed tick (the node publishes
+            its last output again).
+    """
+
+    refused: list[tuple[str, str]] = field(default_factory=list)
+    resend: bool = False
 
 
 class TickBuffer:
@@ -75,6 +90,21 @@ class TickBuffer:
             return TOO_FAR  # before the first tick: at most a window of stamps per kind
         slot[t_ns] = value
         return STORED
+
+    def store(self, kind: str, t_ns: int, value: Any, out: LoopOutput, label: str) -> bool:
+        """:meth:`put`; a stamp off the grid or too far ahead is refused into ``out.refused`` as
+        (`label`, why) naming the stamp, the grid and the last tick. True when stored (an old
+        or duplicate stamp is dropped silently: a re-send, or a late copy)."""
+        outcome = self.put(kind, t_ns, value)
+        if outcome in (OFF_GRID, TOO_FAR):
+            out.refused.append(
+                (
+                    label,
+                    f'stamp {t_ns} ns is {outcome.replace("_", " ")} (tick grid {self.dt_ns} ns, '
+                    f'last tick {self.last_ns})',
+                )
+            )
+        return outcome == STORED
 
     def has(self, kind: str, t_ns: int) -> bool:
         """True when an input of `kind` for `t_ns` is held."""

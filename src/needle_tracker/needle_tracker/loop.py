@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from needle_plant.lockstep import OFF_GRID, OLD, STORED, TOO_FAR, TickBuffer
+from needle_plant.lockstep import OLD, LoopOutput, TickBuffer
 from needle_plant.ticks import frames_per_tick, is_frame_tick, period_ns, tick_index
 from needle_tracker.chain import TrackerCore, TrackOutput
 from needle_tracker.errors import NeedleTrackerError
@@ -35,12 +35,10 @@ __all__ = ['Output', 'TrackerLoop']
 
 
 @dataclass
-class Output:
+class Output(LoopOutput):
     """What one input led to: estimates to publish (stamp, output, frame used), inputs refused."""
 
     estimates: list[tuple[int, TrackOutput, bool]] = field(default_factory=list)
-    refused: list[tuple[str, str]] = field(default_factory=list)  # (topic, why)
-    resend: bool = False
 
 
 class TrackerLoop:
@@ -73,18 +71,6 @@ class TrackerLoop:
 
     # ------------------------------------------------------------------ inputs
 
-    def _store(self, kind: str, topic: str, t_ns: int, value: Any, out: Output) -> bool:
-        outcome = self.inputs.put(kind, t_ns, value)
-        if outcome in (OFF_GRID, TOO_FAR):
-            out.refused.append(
-                (
-                    topic,
-                    f'stamp {t_ns} ns is {outcome.replace("_", " ")} (tick grid {self.dt_ns} ns, '
-                    f'last tick {self.inputs.last_ns})',
-                )
-            )
-        return outcome == STORED
-
     def joints(self, t_ns: int, q: NDArray[np.float64]) -> Output:
         """A valid joint state (insertion m, rotation rad, and their rates) of tick t_ns."""
         out = Output()
@@ -96,7 +82,7 @@ class TrackerLoop:
             if why is None:
                 self.latest_joints = q
             return out
-        if self._store('joints', '/needle/joint_states', t_ns, q, out):
+        if self.inputs.store('joints', t_ns, q, out, '/needle/joint_states'):
             self.latest_joints = q
             self._process(out)
         return out
@@ -119,7 +105,7 @@ class TrackerLoop:
 
     def _frame(self, kind: str, topic: str, t_ns: int, value: Any) -> Output:
         out = Output()
-        if self._store(kind, topic, t_ns, value, out):
+        if self.inputs.store(kind, t_ns, value, out, topic):
             self._process(out)
         return out
 
