@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, Protocol
 
 import numpy as np
@@ -128,7 +130,8 @@ class Controller(ABC):
       by an ``Args:`` entry of the class
       docstring; it validates them and raises ControllerConfigError naming the value and the
       limit (the node's parameters ``<name>.<parameter>`` are derived from this signature);
-    - ``update`` returns a JointCommand; ``parameters()`` returns the SI parameters.
+    - ``update`` returns a JointCommand; ``parameters()`` returns the SI parameters (the
+      constructor stores its checked values in ``self._params``, which the base returns).
     """
 
     #: value of the node's `controller_type` parameter that selects this law
@@ -146,9 +149,13 @@ class Controller(ABC):
     def update(self, inp: ControllerInput) -> JointCommand:
         """Return the joint command for this feedback sample."""
 
+    #: the checked constructor parameters (SI); a law's ``__init__`` sets its own dict
+    _params: Mapping[str, Any] = MappingProxyType({})
+
     def parameters(self) -> dict[str, Any]:
-        """The law's parameters, SI units, for logs and JSON."""
-        return {}
+        """The law's parameters (SI units), as given to the constructor, for logs and JSON: a
+        copy of ``_params``."""
+        return dict(self._params)
 
 
 def missing_requirement(

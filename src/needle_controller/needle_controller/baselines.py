@@ -53,10 +53,6 @@ class OpenLoop(Controller):
         self.reset(0.0, JointReading(insertion_m=0.0, rotation_rad=0.0))
         self._started = False
 
-    def parameters(self) -> dict[str, Any]:
-        """The law's parameters (SI)."""
-        return dict(self._params)
-
     def reset(self, t_s: float, joints: JointReading) -> None:
         """Hold the base angle the robot has now."""
         self._hold_rad = float(joints.rotation_rad)
@@ -176,10 +172,6 @@ class DutyCycledSpinning(Controller):
             return 0.0
         turns = 2.0 * math.pi * self._params['revolutions_per_spin']
         return turns / (self.duty * self._params['period_s'])
-
-    def parameters(self) -> dict[str, Any]:
-        """The law's parameters (SI), as given; the duty used is :attr:`duty`."""
-        return dict(self._params)
 
     def reset(self, t_s: float, joints: JointReading) -> None:
         """Start a period at t_s with the bevel at its chosen angle."""

@@ -448,10 +448,6 @@ class FallahiSMC(Controller):
         self.reset(0.0, JointReading(insertion_m=0.0, rotation_rad=0.0))
         self._started = False
 
-    def parameters(self) -> dict[str, Any]:
-        """The law's parameters (SI), as given to the constructor."""
-        return dict(self._params)
-
     def reset(self, t_s: float, joints: JointReading) -> None:
         """Start a new PWM period at t_s, commanding the base angle the robot has now."""
         self._t0 = float(t_s)

@@ -194,10 +194,6 @@ class RuckerSMC(Controller):
         self.reset(0.0, JointReading(insertion_m=0.0, rotation_rad=0.0))
         self._started = False
 
-    def parameters(self) -> dict[str, Any]:
-        """The law's parameters (SI), as given to the constructor."""
-        return dict(self._params)
-
     def reset(self, t_s: float, joints: JointReading) -> None:
         """Take the rotation joint now as theta = 0 and clear W and the end flag."""
         self._theta0 = float(joints.rotation_rad)
