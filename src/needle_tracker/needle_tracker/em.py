@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from needle_plant.kinematics import pose_arrays
 from needle_tracker.errors import TrackerConfigError
+from needle_tracker.sensors import SampledSensor
 
 __all__ = [
     'AURORA_5DOF_ANGLE_RMS_RAD',
@@ -112,7 +113,7 @@ def rotate_tangent(t: ArrayLike, w: ArrayLike) -> NDArray[np.float64]:
     return out / np.linalg.norm(out)
 
 
-class EMSensor:
+class EMSensor(SampledSensor):
     """5-DOF EM tracker: noisy tip position and tip tangent.
 
     Args:
@@ -145,38 +146,22 @@ class EMSensor:
         jitter_tau_s: float = 0.0,
         bias: EMBiasField | None = None,
     ) -> None:
-        if not isinstance(rng, np.random.Generator):
-            raise TrackerConfigError(f'rng must be a numpy.random.Generator, got {type(rng)}')
+        super().__init__(rate_hz, rng=rng, dropout_probability=dropout_probability)
         for name, value in (
             ('sigma_position_m', sigma_position_m),
             ('sigma_angle_rad', sigma_angle_rad),
         ):
             if not math.isfinite(value) or value < 0.0:
                 raise TrackerConfigError(f'{name} must be finite and >= 0, got {value}')
-        if not math.isfinite(rate_hz) or rate_hz <= 0.0:
-            raise TrackerConfigError(f'rate_hz must be > 0, got {rate_hz} Hz')
-        if not 0.0 <= dropout_probability < 1.0:
-            raise TrackerConfigError(
-                f'dropout_probability must be in [0, 1), got {dropout_probability}'
-            )
         if not math.isfinite(jitter_tau_s) or jitter_tau_s < 0.0:
             raise TrackerConfigError(f'jitter_tau_s must be >= 0 s, got {jitter_tau_s}')
         self.sigma_position_m = float(sigma_position_m)
         self.sigma_angle_rad = float(sigma_angle_rad)
-        self.rate_hz = float(rate_hz)
-        self.dropout_probability = float(dropout_probability)
         self.jitter_tau_s = float(jitter_tau_s)
         self.bias = bias
-        self._rng = rng
         self._noise: NDArray[np.float64] | None = None  # Gauss-Markov state (5,), unit variance
         self._last_stamp: float | None = None
-        self.dropped = 0
         self.count = 0
-
-    @property
-    def period_s(self) -> float:
-        """Time between readings [s]."""
-        return 1.0 / self.rate_hz
 
     @property
     def covariance(self) -> NDArray[np.float64]:

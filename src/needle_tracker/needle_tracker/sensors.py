@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from needle_tracker.errors import TrackerConfigError
 
-__all__ = ['FALLAHI_UPDATE_PERIOD_S', 'PositionSensor']
+__all__ = ['FALLAHI_UPDATE_PERIOD_S', 'PositionSensor', 'SampledSensor']
 
 # Fallahi §4.2: "the needle tip position ... is updated every 0.05 sec".
 FALLAHI_UPDATE_PERIOD_S = 0.05
@@ -31,7 +31,42 @@ def _axis_triplet(name: str, value: ArrayLike, *, allow_zero: bool) -> NDArray[n
     return arr
 
 
-class PositionSensor:
+class SampledSensor:
+    """What every sensor model here shares: readings at ``rate_hz``, each missing with
+    ``dropout_probability``, all randomness from ``rng``; ``dropped`` counts the missing ones.
+
+    Args:
+        rate_hz: reading rate [Hz], > 0.
+        rng: source of all randomness.
+        dropout_probability: probability that a reading is missing, in [0, 1).
+
+    Raises:
+        TrackerConfigError: naming the argument and its limit.
+    """
+
+    def __init__(
+        self, rate_hz: float, *, rng: np.random.Generator, dropout_probability: float
+    ) -> None:
+        if not isinstance(rng, np.random.Generator):
+            raise TrackerConfigError(f'rng must be a numpy.random.Generator, got {type(rng)}')
+        if not np.isfinite(rate_hz) or rate_hz <= 0.0:
+            raise TrackerConfigError(f'rate_hz must be > 0, got {rate_hz} Hz')
+        if not 0.0 <= dropout_probability < 1.0:
+            raise TrackerConfigError(
+                f'dropout_probability must be in [0, 1), got {dropout_probability}'
+            )
+        self.rate_hz = float(rate_hz)
+        self.dropout_probability = float(dropout_probability)
+        self._rng = rng
+        self.dropped = 0
+
+    @property
+    def period_s(self) -> float:
+        """Time between readings [s]."""
+        return 1.0 / self.rate_hz
+
+
+class PositionSensor(SampledSensor):
     """Noisy tip position fixes: z = p_true + v, v ~ N(0, diag(sigma_m^2)).
 
     Args:
@@ -49,24 +84,8 @@ class PositionSensor:
         rng: np.random.Generator,
         dropout_probability: float = 0.0,
     ) -> None:
-        if not isinstance(rng, np.random.Generator):
-            raise TrackerConfigError(f'rng must be a numpy.random.Generator, got {type(rng)}')
-        if not np.isfinite(rate_hz) or rate_hz <= 0.0:
-            raise TrackerConfigError(f'rate_hz must be > 0, got {rate_hz} Hz')
-        if not 0.0 <= dropout_probability < 1.0:
-            raise TrackerConfigError(
-                f'dropout_probability must be in [0, 1), got {dropout_probability}'
-            )
+        super().__init__(rate_hz, rng=rng, dropout_probability=dropout_probability)
         self.sigma_m = _axis_triplet('sigma_m', sigma_m, allow_zero=True)
-        self.rate_hz = float(rate_hz)
-        self.dropout_probability = float(dropout_probability)
-        self._rng = rng
-        self.dropped = 0
-
-    @property
-    def period_s(self) -> float:
-        """Time between measurements [s]."""
-        return 1.0 / self.rate_hz
 
     @property
     def covariance_m2(self) -> NDArray[np.float64]:
