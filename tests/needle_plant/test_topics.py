@@ -49,7 +49,7 @@ def test_the_table_is_consistent() -> None:
 
 
 def test_qos_profiles_follow_the_table() -> None:
-    from needle_plant.run_node import qos_profile
+    from needle_plant.adapters_node import qos_profile
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
     pub, sub = qos_profile('tick', 'pub'), qos_profile('tick', 'sub')

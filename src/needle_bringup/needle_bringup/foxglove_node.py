@@ -21,7 +21,8 @@ Parameters: ``port`` (8765; 0 picks a free one), ``host`` (127.0.0.1: loopback o
 
 from __future__ import annotations
 
-from needle_plant.run_node import declare_parameters, defer_signals, qos_profile, run_node
+from needle_plant.adapters_node import declare_parameters, qos_profile
+from needle_plant.run_node import defer_signals, run_node
 
 if __name__ == '__main__':
     defer_signals()  # before the imports below: a stop while they load is a clean exit 0

@@ -6,7 +6,7 @@ with its ``sub`` profile, their transport drops reported by the node's :class:`D
 so no node module repeats a topic's type or builds a QoS profile of its own. Every graph node
 has its :class:`DropCounter` (``self.drops``: skipped messages counted, warned about and
 reported on /diagnostics); it declares the package's parameter table
-(``run_node.declare_parameters``), reads the values back and logs the (level, text) lines the
+(``adapters_node.declare_parameters``), reads the values back and logs the (level, text) lines the
 ROS-free cores return.
 
 Import it after :func:`needle_plant.run_node.defer_signals` (it loads rclpy).
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from needle_plant import topics
-from needle_plant.run_node import DropCounter, declare_parameters, log_lines, qos_profile
+from needle_plant.adapters_node import DropCounter, declare_parameters, log_lines, qos_profile
 from rclpy.node import Node
 
 __all__ = ['GraphNode', 'message_class']
@@ -50,7 +50,7 @@ class GraphNode(Node):
     def declare(self, table: Mapping[str, tuple[Any, str]], **options: Any) -> dict[str, Any]:
         """Declare the package's parameter table on this node; return the values it got.
 
-        ``run_node.declare_parameters(self, table, **options)``: descriptors with the
+        ``adapters_node.declare_parameters(self, table, **options)``: descriptors with the
         descriptions, ``read_only`` unless `tunable`, ranges from `bounds`, and the package's
         `error` for an override rclpy refuses.
         """
@@ -88,5 +88,5 @@ class GraphNode(Node):
         )
 
     def log(self, lines: Iterable[tuple[str, str]], throttle_s: float = 0.0) -> None:
-        """Log the (level, text) lines of a ROS-free core (``run_node.log_lines``)."""
+        """Log the (level, text) lines of a ROS-free core (``adapters_node.log_lines``)."""
         log_lines(self.get_logger(), lines, throttle_s)

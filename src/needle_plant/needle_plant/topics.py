@@ -3,7 +3,7 @@ subscribers, and the QoS of each kind as plain values.
 
 Nodes make their publishers and subscriptions from a topic's row
 (``needle_plant.graph_node.GraphNode``; rclpy profiles from :data:`QOS` by
-``needle_plant.run_node.qos_profile``),
+``needle_plant.adapters_node.qos_profile``),
 ``needle run`` derives what it waits for, the recorder's QoS override file and its expected
 counts from :data:`TOPICS`, and the README's topic table is checked against it by a test.
 
