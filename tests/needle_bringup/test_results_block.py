@@ -62,3 +62,13 @@ def test_replace_block_is_idempotent(name):
     assert results.replace_block(once, name, {'a': 1}, 'body\n') == once
     assert results.block_body(once, name) == 'body\n'
     assert results.block_settings(once, name) == {'a': 1}
+
+
+def test_the_ultrasound_block_records_its_settings_and_every_row():
+    text = README.read_text('utf8')
+    assert results.block_settings(text, 'ultrasound') == results.ULTRASOUND
+    body = results.block_body(text, 'ultrasound')
+    assert body is not None
+    rows = [line for line in body.splitlines() if line.startswith('| ') and '---' not in line]
+    assert len(rows) == 1 + 6  # the header, then x and y of the three cases
+    assert 'Detection rate' in body

@@ -1,6 +1,6 @@
 """`make results`: the README's results blocks, written from the studies' JSON.
 
-Two marked blocks in README.md:
+Three marked blocks in README.md:
 
 * ``results:full`` - the acceptance settings (9 trials per Table 2 case, all Rucker targets of
   Tables I-II, the five PWM periods), `--realism ideal` and `lab`: the figures the README
@@ -8,10 +8,14 @@ Two marked blocks in README.md:
 * ``results:quick`` - the same tables at the quick settings recorded in its header; a test
   (tests/needle_bringup/test_results_block.py) recomputes them from the code of the commit and
   fails when the committed block differs.
+* ``results:ultrasound`` - Fallahi Table 2 with ultrasound in the loop (`needle study
+  fallahi-table2 --feedback ultrasound`, 9 trials per case, ideal realism): measured and true
+  beside the paper, and the detector's figures. Two minutes of CPU.
 
 Each block's first line records its settings as JSON, so the block says what produced it:
 
-    python -m needle_bringup.results [--quick | --full] [--readme README.md] [--workers W]
+    python -m needle_bringup.results [--quick | --full | --ultrasound] [--readme README.md]
+        [--workers W]
 
 The realism table of docs/realism.md is regenerated too (``--realism-doc``).
 """
@@ -21,6 +25,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import re
 import sys
 from collections.abc import Sequence
@@ -29,7 +34,17 @@ from typing import Any
 
 from rich.console import Console
 
-__all__ = ['FULL', 'QUICK', 'compute', 'render', 'replace_block', 'update_realism_doc']
+__all__ = [
+    'FULL',
+    'QUICK',
+    'ULTRASOUND',
+    'compute',
+    'compute_ultrasound',
+    'render',
+    'render_ultrasound',
+    'replace_block',
+    'update_realism_doc',
+]
 
 #: the acceptance settings
 FULL: dict[str, Any] = {
@@ -47,22 +62,71 @@ QUICK: dict[str, Any] = {
     'averaging_periods': [0.5, 1.0],
     'averaging_depth_mm': 20.0,
 }
+#: the ultrasound-in-the-loop Table 2 (its own block: the imaging makes it the slow one)
+ULTRASOUND: dict[str, Any] = {'seed': 0, 'table2_trials': 9, 'realism': 'ideal'}
 _BEGIN = '<!-- results:{name} {settings} -->'
 _END = '<!-- results:{name} end -->'
 
 
-def _table2(settings: dict[str, Any], realism: str, workers: int) -> dict[str, Any]:
+def _table2(
+    settings: dict[str, Any], realism: str, workers: int, feedback: str = 'kf'
+) -> dict[str, Any]:
     from needle_bringup.studies import fallahi_table2 as t2
 
     runs = t2.run_cases(
         settings['table2_trials'],
         settings['seed'],
-        feedback='kf',
+        feedback=feedback,
         realism=realism,
         workers=workers,
     )
     cases = [t2.summarize_case(case, res) for case, res in runs.items()]
+    if feedback == 'ultrasound':
+        for out, res in zip(cases, runs.values(), strict=True):
+            out['sensing'] = [r.sensing for r in res]
     return {'cases': cases, 'acceptance': t2.acceptance(cases)}
+
+
+def compute_ultrasound(settings: dict[str, Any], workers: int = 2) -> dict[str, Any]:
+    """The ultrasound block's data: Table 2 with ultrasound feedback."""
+    return _table2(settings, settings['realism'], workers, feedback='ultrasound')
+
+
+def render_ultrasound(data: dict[str, Any]) -> str:
+    """Markdown of the ultrasound block: paper / measured / true per column, detection."""
+    from needle_bringup.studies.fallahi_table2 import PAPER_TABLE2_MM
+
+    lines = [
+        'mm, pooled over the trials of a case; each cell: paper / measured (the filtered '
+        'estimate, as the paper) / true tip.',
+        '',
+        '| case | axis | MAE | std | RMSE | max |',
+        '|---|---|---|---|---|---|',
+    ]
+    for case in data['cases']:
+        paper = PAPER_TABLE2_MM[case['case']]
+        for ai, axis in enumerate(('x', 'y')):
+            p, m, t = paper[ai], case['measured'][axis], case[axis]
+            cells = [
+                f'{_f(p[i])} / {_f(m[key])} / {_f(t[key])}'
+                for i, key in enumerate(('mae_mm', 'std_mm', 'rmse_mm', 'max_mm'))
+            ]
+            lines.append(f'| {case["case"] if ai == 0 else ""} | {axis} | ' + ' | '.join(cells))
+            lines[-1] += ' |'
+    rotation = ', '.join(
+        f'case {c["case"]} {math.degrees(c["total_rotation_rad_mean"]):.0f}' for c in data['cases']
+    )
+    # the study's own summary line: the mean of the runs' rates, the RMS of their RMS errors
+    runs = [r for c in data['cases'] for r in c['sensing'] if 'detection_rms_mm' in r]
+    rate = sum(r['detection_rate'] for r in runs) / len(runs)
+    rms = math.sqrt(sum(r['detection_rms_mm'] ** 2 for r in runs) / len(runs))
+    lines += [
+        '',
+        f'Detection rate {100 * rate:.1f} % (mean of the {len(runs)} insertions, '
+        f'{sum(r["frames"] for r in runs)} frames), detection error RMS {rms:.3f} mm; mean '
+        f'total rotation per insertion [deg]: {rotation}.',
+    ]
+    return '\n'.join(lines) + '\n'
 
 
 def _rucker(settings: dict[str, Any], realism: str, workers: int) -> dict[str, Any]:
@@ -248,6 +312,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     which = parser.add_mutually_exclusive_group()
     which.add_argument('--quick', action='store_true', help='only the quick block')
     which.add_argument('--full', action='store_true', help='only the full block')
+    which.add_argument(
+        '--ultrasound', action='store_true', help='only the ultrasound-in-the-loop block'
+    )
     parser.add_argument('--json', type=Path, help='also write the data as JSON')
     args = parser.parse_args(argv)
     console = Console()
@@ -255,13 +322,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.realism_doc.write_text(update_realism_doc(doc), 'utf8')
     text = args.readme.read_text('utf8')
     data_out = {}
-    for name, settings in (('quick', QUICK), ('full', FULL)):
-        if (args.quick and name != 'quick') or (args.full and name != 'full'):
+    only = next((n for n in ('quick', 'full', 'ultrasound') if getattr(args, n)), None)
+    blocks = (
+        ('quick', QUICK, compute, render),
+        ('full', FULL, compute, render),
+        ('ultrasound', ULTRASOUND, compute_ultrasound, render_ultrasound),
+    )
+    for name, settings, make, show in blocks:
+        if only is not None and name != only:
             continue
         console.print(f'results:{name}: computing {json.dumps(settings)}')
-        data = compute(settings, workers=args.workers)
+        data = make(settings, workers=args.workers)
         data_out[name] = data
-        text = replace_block(text, name, settings, render(data))
+        text = replace_block(text, name, settings, show(data))
     args.readme.write_text(text, 'utf8')
     if args.json:
         from needle_bringup.studies.common import write_json
