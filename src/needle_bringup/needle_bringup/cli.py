@@ -17,8 +17,10 @@ The studies and the node graph call the same ROS-free cores.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
+from types import ModuleType
 
 from rich.console import Console
 
@@ -64,12 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     names = study.add_subparsers(dest='study', metavar='NAME')
     names.required = True
     for name, module in STUDIES.items():
-        sub = names.add_parser(
-            name, help=module.HELP, description=(module.__doc__ or module.HELP).strip()
-        )
-        sub.formatter_class = argparse.RawDescriptionHelpFormatter
-        module.add_arguments(sub)
-        sub.set_defaults(func=module.run)
+        _add_module_verb(names, name, module, module.HELP, module.__doc__ or module.HELP)
     verbs.add_parser('studies', help='list the studies')
     real = verbs.add_parser(
         'realism',
@@ -85,59 +82,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_graph_verbs(verbs) -> None:
-    from needle_bringup import analysis, plugins, replay, run, sweep
+def _add_module_verb(
+    verbs, name: str, module: ModuleType, help_text: str, description: str | None
+) -> None:
+    """Add the verb `name` whose options come from ``module.add_arguments(parser)`` and whose
+    action is ``module.run(args, console)`` (every verb module and every study has both)."""
+    sub = verbs.add_parser(
+        name,
+        help=help_text,
+        description=(description or '').strip(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    module.add_arguments(sub)
+    sub.set_defaults(func=module.run)
 
-    sub = verbs.add_parser(
-        'run',
-        help='run a scenario as a node graph (one process per node), recorded to a bag',
-        description=(run.__doc__ or '').strip(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    run.add_arguments(sub)
-    sub.set_defaults(func=run.run)
-    sub = verbs.add_parser(
-        'analyze',
-        help='metrics table and plots of a recorded run',
-        description=(analysis.__doc__ or '').strip(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    analysis.add_arguments(sub)
-    sub.set_defaults(func=analysis.run)
-    sub = verbs.add_parser(
-        'replay',
-        help='re-publish a recorded run with /clock (ros2 bag play)',
-        description=(replay.__doc__ or '').strip(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    replay.add_arguments(sub)
-    sub.set_defaults(func=replay.run)
-    from needle_bringup.foxglove import view
 
-    sub = verbs.add_parser(
-        'view',
-        help='serve a recorded run to Foxglove over WebSocket (play, pause, seek)',
-        description=(view.__doc__ or '').strip(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    view.add_arguments(sub)
-    sub.set_defaults(func=view.run)
-    sub = verbs.add_parser(
+#: verb -> (module of needle_bringup, --help line); the module's docstring is the description
+_GRAPH_VERBS = {
+    'run': ('run', 'run a scenario as a node graph (one process per node), recorded to a bag'),
+    'analyze': ('analysis', 'metrics table and plots of a recorded run'),
+    'replay': ('replay', 're-publish a recorded run with /clock (ros2 bag play)'),
+    'view': (
+        'foxglove.view',
+        'serve a recorded run to Foxglove over WebSocket (play, pause, seek)',
+    ),
+    'sweep': (
         'sweep',
-        help='a grid or random sample of parameters, N trials per point, on any executor',
-        description=(sweep.__doc__ or '').strip(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sweep.add_arguments(sub)
-    sub.set_defaults(func=sweep.run)
-    sub = verbs.add_parser(
-        'plugins',
-        help='list the installed plug-ins (entry points) and whether each loads',
-        description=(plugins.__doc__ or '').strip(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    plugins.add_arguments(sub)
-    sub.set_defaults(func=plugins.run)
+        'a grid or random sample of parameters, N trials per point, on any executor',
+    ),
+    'plugins': ('plugins', 'list the installed plug-ins (entry points) and whether each loads'),
+}
+
+
+def _add_graph_verbs(verbs) -> None:
+    # imported when the parser is built, not when this module is imported
+    for name, (module_name, help_text) in _GRAPH_VERBS.items():
+        module = importlib.import_module(f'needle_bringup.{module_name}')
+        _add_module_verb(verbs, name, module, help_text, module.__doc__)
     verbs.add_parser(
         'scenarios',
         help='list the scenarios of `needle run`',
