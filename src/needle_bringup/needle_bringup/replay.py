@@ -9,13 +9,13 @@ then run on the recorded /ultrasound/image frames.
 from __future__ import annotations
 
 import argparse
-import math
 import subprocess
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 
+from needle_bringup.argtypes import positive_number
 from needle_bringup.errors import NeedleBringupError
 
 __all__ = ['ReplayError', 'add_arguments', 'play_command', 'run']
@@ -28,14 +28,7 @@ class ReplayError(NeedleBringupError, ValueError):
     """A replay request that cannot be carried out (no bag, unknown topics, bad rate)."""
 
 
-def _rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a rate > 0, got {text!r}') from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'rate must be > 0, got {text}')
-    return value
+_rate = positive_number('a rate', 'rate must be > 0')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -44,6 +44,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from needle_bringup.analysis import REPORT_DIR, SCENARIO_FILE
+from needle_bringup.argtypes import positive_number
 from needle_bringup.errors import NeedleBringupError
 from needle_bringup.foxglove import live as live_view
 from needle_bringup.procfs import process_state, process_usage, socket_queues
@@ -129,14 +130,7 @@ def rate_arg(text: str) -> tuple[str, float | None]:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected seconds > 0, got {text!r}') from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'must be > 0 s, got {text}')
-    return value
+_positive_seconds = positive_number('seconds', 'must be > 0 s')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

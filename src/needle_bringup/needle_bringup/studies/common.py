@@ -22,6 +22,7 @@ from rich.progress import (
 )
 
 from needle_bringup import executors
+from needle_bringup.argtypes import int_at_least, positive_number
 from needle_bringup.errors import StudyError
 
 __all__ = [
@@ -35,26 +36,12 @@ __all__ = [
 ]
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1, with a message naming the value."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be >= 1, got {value}')
-    return value
-
-
-def seed_int(text: str) -> int:
-    """argparse type: a non-negative integer seed."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected an integer seed >= 0, got {text!r}') from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f'seed must be >= 0, got {value}')
-    return value
+#: argparse type: an integer >= 1, with a message naming the value
+positive_int = int_at_least(1)
+#: argparse type: a non-negative integer seed
+seed_int = int_at_least(0, 'an integer seed', 'seed ')
+#: argparse type: a finite number > 0
+positive_float = positive_number()
 
 
 def add_common_arguments(parser: argparse.ArgumentParser, *, default_seed: int = 0) -> None:
@@ -97,17 +84,6 @@ def finish(
         write_json(args.json, result)
         console.print(f'json: {args.json}')
     return result
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number > 0, got {text!r}') from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f'must be > 0, got {text}')
-    return value
 
 
 def _clean(obj: Any) -> Any:
