@@ -48,6 +48,7 @@ from needle_bringup.studies.fallahi_common import (
     K_BOUNDS_PER_M,
     FallahiTrial,
     plant_realism,
+    plant_with_realism,
     realism_params,
 )
 from needle_controller.base import ControllerInput, JointReading, TipEstimate
@@ -177,15 +178,13 @@ def _one_run(job: tuple, seed: int) -> dict[str, Any]:
     alpha0, beta0 = (float(v) for v in rng.normal(0.0, trial.misalignment_sigma_rad, size=2))
     plant_p, _ = realism_params(realism, trial.tissue)  # exact pose feedback: no sensor
     real = plant_realism(plant_p, depth_m)
-    realism_rng = np.random.default_rng([seed, 1, 0, 1])
-    plant = builders.make_plant(
+    plant = plant_with_realism(
         tissue,
+        real,
+        np.random.default_rng([seed, 1, 0, 1]),
         alpha0_rad=alpha0,
         beta0_rad=beta0,
         ideal_robot=robot == 'instant' and real.is_ideal,
-        realism=real,
-        rng=np.random.default_rng(realism_rng.integers(2**63)),
-        field_rng=np.random.default_rng(realism_rng.integers(2**63)),
     )
     law = FallahiSMC(**law_params(eta, period_s, depth_m))
     cfg = LoopConfig(

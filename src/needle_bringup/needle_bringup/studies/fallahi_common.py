@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -11,7 +12,9 @@ from needle_bringup.realism import preset
 from needle_bringup.simulate import Feedback, InsertionResult, LoopConfig, run_insertion
 from needle_controller.registry import make_controller, parameter_names
 from needle_plant.params import validate as validate_plant
+from needle_plant.plant import NeedlePlant
 from needle_plant.realism import PlantRealism, realism_from_params
+from needle_plant.tissue import Tissue
 
 # Fallahi §4.2: v = 2 mm/s, depth 140 mm, k in [0.0024, 0.0027] 1/mm, alpha* = beta* = 0.2 rad,
 # |tan gamma*| = 1, omega = 0.1, eta = 0.5 mm/s^2, feedback every 0.05 s.
@@ -21,6 +24,18 @@ K_BOUNDS_PER_M = (2.4, 2.7)
 FEEDBACK_PERIOD_S = 0.05
 #: what every law of a comparison shares with Fallahi's set-up (when it has the parameter)
 _SHARED = ('insertion_speed_mps', 'target_depth_m')
+#: Fallahi §4.2's parameters of the PWM sliding-mode law (fallahi_pwm_smc), SI
+LAW_PARAMS = {
+    'k_lo_per_m': K_BOUNDS_PER_M[0],
+    'k_hi_per_m': K_BOUNDS_PER_M[1],
+    'insertion_speed_mps': INSERTION_SPEED_MPS,
+    'alpha_star_rad': 0.2,
+    'beta_star_rad': 0.2,
+    'tan_gamma_abs': 1.0,
+    'omega_per_s': 0.1,
+    'eta_mps2': 5e-4,
+    'target_depth_m': DEPTH_M,
+}
 
 
 @dataclass
@@ -55,6 +70,39 @@ def realism_params(name: str, tissue: str, overrides: dict | None = None) -> tup
     return nodes.get('needle_plant', {}), nodes.get('needle_tracker', {})
 
 
+def entry_tilt_rad(plant_params: dict) -> tuple[float, float]:
+    """The rig's systematic entry tilt (alpha, beta) [rad] of plant parameters (0 in ideal)."""
+    return plant_params.get('entry_tilt_alpha_rad', 0.0), plant_params.get(
+        'entry_tilt_beta_rad', 0.0
+    )
+
+
+def plant_with_realism(
+    tissue: Tissue,
+    realism: PlantRealism,
+    realism_rng: np.random.Generator | None,
+    **pose: Any,
+) -> NeedlePlant:
+    """builders.make_plant with the realism models and their randomness.
+
+    Args:
+        tissue: the tissue the needle enters.
+        realism: the disturbance models (:func:`plant_realism`).
+        realism_rng: draws the seeds of the per-needle randomness, then of the displacement
+            field (in this order: the trials' seeds depend on it); None: seed 0.
+        **pose: the other make_plant arguments (alpha0_rad, beta0_rad, ideal_robot).
+    """
+    if realism_rng is None:
+        realism_rng = np.random.default_rng(0)
+    return builders.make_plant(
+        tissue,
+        **pose,
+        realism=realism,
+        rng=np.random.default_rng(realism_rng.integers(2**63)),
+        field_rng=np.random.default_rng(realism_rng.integers(2**63)),
+    )
+
+
 def run_trial(
     trial: FallahiTrial, rng: np.random.Generator, realism_rng: np.random.Generator | None = None
 ) -> InsertionResult:
@@ -67,32 +115,17 @@ def run_trial(
     alpha0, beta0 = rng.normal(0.0, trial.misalignment_sigma_rad, size=2)
     plant_p, tracker_p = realism_params(trial.realism, trial.tissue, trial.realism_overrides)
     real = plant_realism(plant_p, DEPTH_M)
-    # the rig's systematic entry tilt (realism; 0 in ideal)
-    alpha0 += plant_p.get('entry_tilt_alpha_rad', 0.0)
-    beta0 += plant_p.get('entry_tilt_beta_rad', 0.0)
-    if realism_rng is None:
-        realism_rng = np.random.default_rng(0)
-    plant = builders.make_plant(
+    tilt_alpha, tilt_beta = entry_tilt_rad(plant_p)
+    plant = plant_with_realism(
         tissue,
-        alpha0_rad=alpha0,
-        beta0_rad=beta0,
-        realism=real,
+        real,
+        realism_rng,
+        alpha0_rad=alpha0 + tilt_alpha,
+        beta0_rad=beta0 + tilt_beta,
         ideal_robot=trial.ideal_robot,
-        rng=np.random.default_rng(realism_rng.integers(2**63)),
-        field_rng=np.random.default_rng(realism_rng.integers(2**63)),
     )
     path = builders.fallahi_path(trial.scenario, depth_m=DEPTH_M, k_min_per_m=K_BOUNDS_PER_M[0])
-    params = {
-        'k_lo_per_m': K_BOUNDS_PER_M[0],
-        'k_hi_per_m': K_BOUNDS_PER_M[1],
-        'insertion_speed_mps': INSERTION_SPEED_MPS,
-        'alpha_star_rad': 0.2,
-        'beta_star_rad': 0.2,
-        'tan_gamma_abs': 1.0,
-        'omega_per_s': 0.1,
-        'eta_mps2': 5e-4,
-        'target_depth_m': DEPTH_M,
-    }
+    params = dict(LAW_PARAMS)
     if trial.controller_type != 'fallahi_pwm_smc':
         # another law on the same trials: the insertion of Fallahi 4.2 where it takes one
         own = parameter_names(trial.controller_type)

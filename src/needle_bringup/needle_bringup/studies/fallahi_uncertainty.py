@@ -26,7 +26,10 @@ from needle_bringup.studies.fallahi_common import (
     FEEDBACK_PERIOD_S,
     INSERTION_SPEED_MPS,
     K_BOUNDS_PER_M,
+    LAW_PARAMS,
+    entry_tilt_rad,
     plant_realism,
+    plant_with_realism,
     realism_params,
 )
 from needle_controller.registry import make_controller
@@ -73,26 +76,15 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
             tissue = builders.make_tissue('fallahi_tissue1', rng, curvature_per_m=k)
             plant_p, tracker_p = realism_params(args.realism, 'fallahi_tissue1')
             realism_rng = np.random.default_rng([args.seed, i, 1])
-            plant = builders.make_plant(
+            tilt_alpha, tilt_beta = entry_tilt_rad(plant_p)
+            plant = plant_with_realism(
                 tissue,
-                alpha0_rad=plant_p.get('entry_tilt_alpha_rad', 0.0),
-                beta0_rad=plant_p.get('entry_tilt_beta_rad', 0.0),
-                realism=plant_realism(plant_p, DEPTH_M),
-                rng=np.random.default_rng(realism_rng.integers(2**63)),
-                field_rng=np.random.default_rng(realism_rng.integers(2**63)),
+                plant_realism(plant_p, DEPTH_M),
+                realism_rng,
+                alpha0_rad=tilt_alpha,
+                beta0_rad=tilt_beta,
             )
-            controller = make_controller(
-                'fallahi_pwm_smc',
-                k_lo_per_m=K_BOUNDS_PER_M[0],
-                k_hi_per_m=K_BOUNDS_PER_M[1],
-                insertion_speed_mps=INSERTION_SPEED_MPS,
-                alpha_star_rad=0.2,
-                beta_star_rad=0.2,
-                tan_gamma_abs=1.0,
-                omega_per_s=0.1,
-                eta_mps2=5e-4,
-                target_depth_m=DEPTH_M,
-            )
+            controller = make_controller('fallahi_pwm_smc', **LAW_PARAMS)
             cfg = LoopConfig(
                 control_period_s=FEEDBACK_PERIOD_S,
                 duration_s=1.3 * DEPTH_M / INSERTION_SPEED_MPS,

@@ -25,7 +25,12 @@ from rich.table import Table
 from needle_bringup import builders
 from needle_bringup.simulate import Feedback, InsertionResult, LoopConfig, run_insertion
 from needle_bringup.studies import common
-from needle_bringup.studies.fallahi_common import plant_realism, realism_params
+from needle_bringup.studies.fallahi_common import (
+    entry_tilt_rad,
+    plant_realism,
+    plant_with_realism,
+    realism_params,
+)
 from needle_controller.registry import make_controller
 from needle_planner import reachability as reach
 
@@ -84,15 +89,13 @@ def hit_target(
     tissue = builders.make_tissue(tissue_name, rng, inhomogeneity=inhomogeneity, motion=motion)
     plant_p, tracker_p = realism_params(realism, tissue_name, overrides)
     depth = float(target_m[2])
-    if realism_rng is None:
-        realism_rng = np.random.default_rng(0)
-    plant = builders.make_plant(
+    tilt_alpha, tilt_beta = entry_tilt_rad(plant_p)
+    plant = plant_with_realism(
         tissue,
-        alpha0_rad=plant_p.get('entry_tilt_alpha_rad', 0.0),
-        beta0_rad=plant_p.get('entry_tilt_beta_rad', 0.0),
-        realism=plant_realism(plant_p, depth),
-        rng=np.random.default_rng(realism_rng.integers(2**63)),
-        field_rng=np.random.default_rng(realism_rng.integers(2**63)),
+        plant_realism(plant_p, depth),
+        realism_rng,
+        alpha0_rad=tilt_alpha,
+        beta0_rad=tilt_beta,
     )
     controller = make_controller(
         'rucker_smc',

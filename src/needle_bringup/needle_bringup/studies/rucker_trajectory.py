@@ -26,7 +26,11 @@ from rich.table import Table
 from needle_bringup import builders
 from needle_bringup.simulate import LoopConfig, run_insertion
 from needle_bringup.studies import common
-from needle_bringup.studies.fallahi_common import plant_realism, realism_params
+from needle_bringup.studies.fallahi_common import (
+    plant_realism,
+    plant_with_realism,
+    realism_params,
+)
 from needle_controller.registry import make_controller
 from needle_controller.rucker import error_bound
 from needle_planner.paths import RuckerHelix, RuckerSpiral
@@ -108,12 +112,10 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
                 hrng = np.random.default_rng([args.seed, int(w * 100)])
                 helix = RuckerHelix(w_radps=w)
                 plant_p, tracker_p = realism_params(args.realism, tissue_name)
-                realism_rng = np.random.default_rng([args.seed, int(w * 100), 1])
-                plant = builders.make_plant(
+                plant = plant_with_realism(
                     builders.make_tissue(tissue_name, hrng),
-                    realism=plant_realism(plant_p, 0.25),
-                    rng=np.random.default_rng(realism_rng.integers(2**63)),
-                    field_rng=np.random.default_rng(realism_rng.integers(2**63)),
+                    plant_realism(plant_p, 0.25),
+                    np.random.default_rng([args.seed, int(w * 100), 1]),
                 )
                 lab = args.realism == 'lab'
                 law = make_controller(
