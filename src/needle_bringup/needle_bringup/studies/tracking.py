@@ -34,7 +34,7 @@ from rich.console import Console
 from rich.table import Table
 
 from needle_bringup import builders
-from needle_bringup.simulate import LoopConfig, run_insertion
+from needle_bringup.simulate import InsertionResult, LoopConfig, run_insertion
 from needle_bringup.studies import common
 from needle_bringup.studies.fallahi_common import (
     FEEDBACK_PERIOD_S,
@@ -42,6 +42,7 @@ from needle_bringup.studies.fallahi_common import (
     K_BOUNDS_PER_M,
 )
 from needle_controller.registry import make_controller
+from needle_plant.plant import NeedlePlant
 from needle_tracker import appearance
 from needle_tracker.consistency import chi2_band
 from needle_tracker.detector import detect_needle
@@ -99,33 +100,23 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
             tissue = builders.make_tissue('fallahi_tissue1', rng)
             alpha0, beta0 = rng.normal(0.0, np.deg2rad(0.5), size=2)
             plant = builders.make_plant(tissue, alpha0_rad=alpha0, beta0_rad=beta0)
-            path = builders.fallahi_path(
-                scenario, depth_m=max(depth, 0.09), k_min_per_m=K_BOUNDS_PER_M[0]
-            )
-            law = make_controller(
-                'fallahi_pwm_smc',
-                k_lo_per_m=K_BOUNDS_PER_M[0],
-                k_hi_per_m=K_BOUNDS_PER_M[1],
-                insertion_speed_mps=INSERTION_SPEED_MPS,
-                target_depth_m=depth,
-            )
-            cfg = LoopConfig(
-                control_period_s=FEEDBACK_PERIOD_S,
-                duration_s=1.3 * depth / INSERTION_SPEED_MPS,
-                feedback='ultrasound',
-                depth_end_m=depth,
+            imager = {
+                'speckle_strength': speckle,
+                'noise_db': noise_db,
+                'n_boundaries': n_bound,
+                'n_spots': n_spots,
+                'distractor_depth_m': depth / 2,
+            }
+            r = _ultrasound_insertion(
+                plant,
+                rng,
+                scenario,
+                INSERTION_SPEED_MPS,
+                depth,
+                imager,
                 ukf_passenger=True,
-                curvature_estimate_per_m=builders.preset_curvature('fallahi_tissue1'),
-                imager_params={
-                    'speckle_strength': speckle,
-                    'noise_db': noise_db,
-                    'n_boundaries': n_bound,
-                    'n_spots': n_spots,
-                    'distractor_depth_m': depth / 2,
-                },
                 debug_frames=8 if i == len(cases) - 1 else 0,
             )
-            r = run_insertion(plant, law, cfg, rng, path=path)
             overlays.extend(r.debug_overlays)
             rows.append(
                 {
@@ -161,30 +152,45 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
     return common.finish(args, console, NAME, result, plot)
 
 
-def _insertion(args, seed_i: int, speed_mps: float, depth: float, **imager) -> dict[str, Any]:
-    """One straight Fallahi-controlled insertion with ultrasound feedback; its sensing stats."""
-    rng = np.random.default_rng([args.seed, seed_i])
-    tissue = builders.make_tissue('fallahi_tissue1', rng)
-    plant = builders.make_plant(tissue)
+def _ultrasound_insertion(
+    plant: NeedlePlant,
+    rng: np.random.Generator,
+    scenario: str,
+    speed_mps: float,
+    depth_m: float,
+    imager: dict[str, Any],
+    **loop: Any,
+) -> InsertionResult:
+    """One Fallahi-controlled insertion (PWM sliding mode at `speed_mps` [m/s] to `depth_m`
+    [m] along the 'straight' or 'obstacle' path) with ultrasound feedback from frames
+    generated with the imager parameters `imager`; `loop`: further LoopConfig fields."""
     path = builders.fallahi_path(
-        'straight', depth_m=max(depth, 0.09), k_min_per_m=K_BOUNDS_PER_M[0]
+        scenario, depth_m=max(depth_m, 0.09), k_min_per_m=K_BOUNDS_PER_M[0]
     )
     law = make_controller(
         'fallahi_pwm_smc',
         k_lo_per_m=K_BOUNDS_PER_M[0],
         k_hi_per_m=K_BOUNDS_PER_M[1],
         insertion_speed_mps=speed_mps,
-        target_depth_m=depth,
+        target_depth_m=depth_m,
     )
     cfg = LoopConfig(
         control_period_s=FEEDBACK_PERIOD_S,
-        duration_s=1.3 * depth / speed_mps,
+        duration_s=1.3 * depth_m / speed_mps,
         feedback='ultrasound',
-        depth_end_m=depth,
+        depth_end_m=depth_m,
         curvature_estimate_per_m=builders.preset_curvature('fallahi_tissue1'),
         imager_params=imager,
+        **loop,
     )
-    return run_insertion(plant, law, cfg, rng, path=path).sensing
+    return run_insertion(plant, law, cfg, rng, path=path)
+
+
+def _insertion(args, seed_i: int, speed_mps: float, depth: float) -> dict[str, Any]:
+    """One straight insertion with default imaging and its own seed; its sensing stats."""
+    rng = np.random.default_rng([args.seed, seed_i])
+    plant = builders.make_plant(builders.make_tissue('fallahi_tissue1', rng))
+    return _ultrasound_insertion(plant, rng, 'straight', speed_mps, depth, {}).sensing
 
 
 def _speed_sweep(args, console: Console) -> list[dict[str, Any]]:
