@@ -265,6 +265,9 @@ class SceneBuilder:
                 indices=no_colors,
             )
 
+        def sphere(p, diameter, col):
+            return Sphere(pose=pose(p), size=Vector3(x=diameter, y=diameter, z=diameter), color=col)
+
         def entity(eid, **prims):
             fields = {
                 k: prims.get(k, [])
@@ -315,18 +318,9 @@ class SceneBuilder:
             ]
             entities.append(entity('tip_frame', arrows=arrows))
         if self.estimate is not None:
-            d = s.estimate_diameter_m
+            orange = color(1.0, 0.6, 0.0)
             entities.append(
-                entity(
-                    'estimate',
-                    spheres=[
-                        Sphere(
-                            pose=pose(self.estimate),
-                            size=Vector3(x=d, y=d, z=d),
-                            color=color(1.0, 0.6, 0.0),
-                        )
-                    ],
-                )
+                entity('estimate', spheres=[sphere(self.estimate, s.estimate_diameter_m, orange)])
             )
         if self.path_points is not None and len(self.path_points) >= 2:
             entities.append(
@@ -336,32 +330,14 @@ class SceneBuilder:
                 )
             )
         if self.target is not None:
-            d = s.target_diameter_m
+            red = color(1.0, 0.1, 0.1)
             entities.append(
-                entity(
-                    'target',
-                    spheres=[
-                        Sphere(
-                            pose=pose(self.target),
-                            size=Vector3(x=d, y=d, z=d),
-                            color=color(1.0, 0.1, 0.1),
-                        )
-                    ],
-                )
+                entity('target', spheres=[sphere(self.target, s.target_diameter_m, red)])
             )
         if self.obstacles:
+            pink = color(0.9, 0.3, 0.3, 0.5)
             entities.append(
-                entity(
-                    'obstacles',
-                    spheres=[
-                        Sphere(
-                            pose=pose(c),
-                            size=Vector3(x=dia, y=dia, z=dia),
-                            color=color(0.9, 0.3, 0.3, 0.5),
-                        )
-                        for c, dia in self.obstacles
-                    ],
-                )
+                entity('obstacles', spheres=[sphere(c, dia, pink) for c, dia in self.obstacles])
             )
         if self.probe is not None and self.fov_m is not None:
             w, h = self.fov_m
