@@ -66,19 +66,9 @@ def node_specs(name_or_path: str) -> list[dict]:
 
 def recorder_command(bag: str, qos_file: str) -> list[str]:
     """The recorder, as `needle run` starts it."""
-    return [
-        'ros2',
-        'bag',
-        'record',
-        '-s',
-        'mcap',
-        '-a',
-        '--use-sim-time',
-        '--qos-profile-overrides-path',
-        qos_file,
-        '-o',
-        bag,
-    ]
+    from needle_bringup.recorder import record_arguments
+
+    return ['ros2', *record_arguments(bag, qos_file)]
 
 
 def _launch_setup(context, *args, **kwargs):

@@ -48,6 +48,7 @@ from needle_bringup.argtypes import positive_number
 from needle_bringup.errors import NeedleBringupError
 from needle_bringup.foxglove import live as live_view
 from needle_bringup.procfs import process_state, process_usage, socket_queues
+from needle_bringup.recorder import record_arguments
 from needle_bringup.scenario import (
     DEFAULT_SCENARIO,
     NODE_MODULES,
@@ -377,19 +378,7 @@ class Orchestrator:
         qos_file.write_text(text, 'utf8')
         (self.staging / RECORDER_QOS_FILE).write_text(text, 'utf8')
         self._recorder_qos_file = qos_file
-        argv = [
-            *_ros2_command(),
-            'bag',
-            'record',
-            '-s',
-            'mcap',
-            '-a',
-            '--use-sim-time',
-            '--qos-profile-overrides-path',
-            str(qos_file),
-            '-o',
-            str(self.bag),
-        ]
+        argv = [*_ros2_command(), *record_arguments(str(self.bag), str(qos_file))]
         self.recorder = self._spawn(RECORDER_NAME, argv)
 
     def _wait_bag_created(self) -> None:
