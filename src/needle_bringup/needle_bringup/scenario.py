@@ -32,7 +32,7 @@ import copy
 import importlib
 import importlib.resources
 import math
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TypeGuard
@@ -52,6 +52,7 @@ __all__ = [
     'list_scenarios',
     'load_scenario',
     'parse_rate',
+    'refuse_unknown_keys',
     'scenario_descriptions',
 ]
 
@@ -423,6 +424,25 @@ def parse_scenario(text: str, *, name: str, source: str = '<text>') -> Scenario:
     return _scenario_from_run(run, name, source, global_params, sections)
 
 
+def refuse_unknown_keys(
+    doc: Mapping[Any, Any],
+    valid: Sequence[str],
+    where: str,
+    error: type[Exception],
+    *,
+    accepted: Collection[str] = (),
+) -> None:
+    """Refuse the keys of the YAML map `doc` that are neither in `valid` nor in `accepted`.
+
+    Raises:
+        error: '<where>: unknown key(s) [<the unknown keys, sorted>]; valid: <valid, in the
+            order given>' (the keys in `accepted` are taken but not listed).
+    """
+    unknown = sorted((k for k in doc if k not in valid and k not in accepted), key=str)
+    if unknown:
+        raise error(f'{where}: unknown key(s) {unknown}; valid: {", ".join(valid)}')
+
+
 def _scenario_from_run(
     run: dict[str, Any],
     name: str,
@@ -431,11 +451,7 @@ def _scenario_from_run(
     sections: dict[str, dict[str, Any]],
 ) -> Scenario:
     where = f'{source}: {RUN_SECTION}'
-    unknown = sorted(set(run) - _RUN_KEYS - {'name'})
-    if unknown:
-        raise ScenarioError(
-            f'{where}: unknown key(s) {unknown}; valid: {", ".join(sorted(_RUN_KEYS))}'
-        )
+    refuse_unknown_keys(run, sorted(_RUN_KEYS), where, ScenarioError, accepted=('name',))
     nodes = run.get('nodes')
     if not isinstance(nodes, list) or not nodes or not all(isinstance(n, str) for n in nodes):
         raise ScenarioError(f'{where}.nodes must be a non-empty list of node names, got {nodes!r}')
@@ -479,11 +495,7 @@ def _scenario_from_run(
     end_doc = run.get('end')
     if not isinstance(end_doc, dict):
         raise ScenarioError(f'{where}.end must be a map with {", ".join(sorted(_END_KEYS))}')
-    unknown = sorted(set(end_doc) - _END_KEYS)
-    if unknown:
-        raise ScenarioError(
-            f'{where}.end: unknown key(s) {unknown}; valid: {", ".join(sorted(_END_KEYS))}'
-        )
+    refuse_unknown_keys(end_doc, sorted(_END_KEYS), f'{where}.end', ScenarioError)
     depth = end_doc.get('depth_m', 0.0)
     if not _number(depth) or not (math.isfinite(depth) and 0.0 <= depth <= MAX_END_DEPTH_M):
         raise ScenarioError(
@@ -555,12 +567,7 @@ _PAPER_NUMBER_KEYS = (
 def _check_paper(block: dict[str, Any], where: str) -> None:
     """The paper block: reference figures for the printed tables (numbers or lists of numbers
     within +-MAX_PAPER_VALUE under the number keys, text under the text keys)."""
-    unknown = sorted(str(k) for k in block if k not in _PAPER_TEXT_KEYS + _PAPER_NUMBER_KEYS)
-    if unknown:
-        raise ScenarioError(
-            f'{where}: unknown key(s) {unknown}; valid: '
-            f'{", ".join(_PAPER_TEXT_KEYS + _PAPER_NUMBER_KEYS)}'
-        )
+    refuse_unknown_keys(block, _PAPER_TEXT_KEYS + _PAPER_NUMBER_KEYS, where, ScenarioError)
     for key, value in block.items():
         if key in _PAPER_TEXT_KEYS:
             texts = value if isinstance(value, list) else [value]

@@ -308,7 +308,7 @@ def load_spec(path: Path) -> SweepSpec:
         SweepError: the first problem (unknown key or parameter, wrong value type, a range of
             the wrong kind, a point that a node package refuses), naming it.
     """
-    from needle_bringup.scenario import ScenarioError, load_scenario
+    from needle_bringup.scenario import ScenarioError, load_scenario, refuse_unknown_keys
 
     try:
         doc = yaml.safe_load(path.read_text('utf8'))
@@ -318,11 +318,7 @@ def load_spec(path: Path) -> SweepSpec:
         raise SweepError(f'sweep spec {path} is not valid YAML: {err}') from None
     if not isinstance(doc, dict):
         raise SweepError(f'sweep spec {path} must be a mapping of {sorted(_SPEC_KEYS)}')
-    unknown = sorted(set(doc) - _SPEC_KEYS)
-    if unknown:
-        raise SweepError(
-            f'{path}: unknown key(s) {unknown}; valid: {", ".join(sorted(_SPEC_KEYS))}'
-        )
+    refuse_unknown_keys(doc, sorted(_SPEC_KEYS), str(path), SweepError)
     for key in ('scenario', 'parameters'):
         if key not in doc:
             raise SweepError(f'{path}: {key!r} is missing')
