@@ -70,13 +70,6 @@ def realism_params(name: str, tissue: str, overrides: dict | None = None) -> tup
     return nodes.get('needle_plant', {}), nodes.get('needle_tracker', {})
 
 
-def entry_tilt_rad(plant_params: dict) -> tuple[float, float]:
-    """The rig's systematic entry tilt (alpha, beta) [rad] of plant parameters (0 in ideal)."""
-    return plant_params.get('entry_tilt_alpha_rad', 0.0), plant_params.get(
-        'entry_tilt_beta_rad', 0.0
-    )
-
-
 def plant_with_realism(
     tissue: Tissue,
     realism: PlantRealism,
@@ -103,6 +96,30 @@ def plant_with_realism(
     )
 
 
+def rig_plant(
+    tissue: Tissue,
+    plant_params: dict,
+    end_depth_m: float,
+    realism_rng: np.random.Generator | None,
+    *,
+    alpha0_rad: float = 0.0,
+    beta0_rad: float = 0.0,
+    ideal_robot: bool = False,
+) -> NeedlePlant:
+    """The plant of a set-up: the realism models of `plant_params` (:func:`plant_realism` to
+    `end_depth_m` [m]) and the rig's systematic entry tilt (0 in ideal) added to the drawn
+    misalignment `alpha0_rad`, `beta0_rad` [rad]; `realism_rng` as :func:`plant_with_realism`."""
+    real = plant_realism(plant_params, end_depth_m)
+    return plant_with_realism(
+        tissue,
+        real,
+        realism_rng,
+        alpha0_rad=alpha0_rad + plant_params.get('entry_tilt_alpha_rad', 0.0),
+        beta0_rad=beta0_rad + plant_params.get('entry_tilt_beta_rad', 0.0),
+        ideal_robot=ideal_robot,
+    )
+
+
 def run_trial(
     trial: FallahiTrial, rng: np.random.Generator, realism_rng: np.random.Generator | None = None
 ) -> InsertionResult:
@@ -114,14 +131,13 @@ def run_trial(
     )
     alpha0, beta0 = rng.normal(0.0, trial.misalignment_sigma_rad, size=2)
     plant_p, tracker_p = realism_params(trial.realism, trial.tissue, trial.realism_overrides)
-    real = plant_realism(plant_p, DEPTH_M)
-    tilt_alpha, tilt_beta = entry_tilt_rad(plant_p)
-    plant = plant_with_realism(
+    plant = rig_plant(
         tissue,
-        real,
+        plant_p,
+        DEPTH_M,
         realism_rng,
-        alpha0_rad=alpha0 + tilt_alpha,
-        beta0_rad=beta0 + tilt_beta,
+        alpha0_rad=alpha0,
+        beta0_rad=beta0,
         ideal_robot=trial.ideal_robot,
     )
     path = builders.fallahi_path(trial.scenario, depth_m=DEPTH_M, k_min_per_m=K_BOUNDS_PER_M[0])

@@ -27,10 +27,8 @@ from needle_bringup.studies.fallahi_common import (
     INSERTION_SPEED_MPS,
     K_BOUNDS_PER_M,
     LAW_PARAMS,
-    entry_tilt_rad,
-    plant_realism,
-    plant_with_realism,
     realism_params,
+    rig_plant,
 )
 from needle_controller.registry import make_controller
 
@@ -76,14 +74,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
             tissue = builders.make_tissue('fallahi_tissue1', rng, curvature_per_m=k)
             plant_p, tracker_p = realism_params(args.realism, 'fallahi_tissue1')
             realism_rng = np.random.default_rng([args.seed, i, 1])
-            tilt_alpha, tilt_beta = entry_tilt_rad(plant_p)
-            plant = plant_with_realism(
-                tissue,
-                plant_realism(plant_p, DEPTH_M),
-                realism_rng,
-                alpha0_rad=tilt_alpha,
-                beta0_rad=tilt_beta,
-            )
+            plant = rig_plant(tissue, plant_p, DEPTH_M, realism_rng)
             controller = make_controller('fallahi_pwm_smc', **LAW_PARAMS)
             cfg = LoopConfig(
                 control_period_s=FEEDBACK_PERIOD_S,

@@ -25,12 +25,7 @@ from rich.table import Table
 from needle_bringup import builders
 from needle_bringup.simulate import Feedback, InsertionResult, LoopConfig, run_insertion
 from needle_bringup.studies import common
-from needle_bringup.studies.fallahi_common import (
-    entry_tilt_rad,
-    plant_realism,
-    plant_with_realism,
-    realism_params,
-)
+from needle_bringup.studies.fallahi_common import realism_params, rig_plant
 from needle_controller.registry import make_controller
 from needle_planner import reachability as reach
 
@@ -61,12 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default='1,2,3',
         help='which tables to run, comma-separated from 1,2,3 (default all)',
     )
-    parser.add_argument(
-        '--targets',
-        type=common.positive_int,
-        default=None,
-        help='only the first N targets of each table (default all)',
-    )
+    common.add_targets_argument(parser, 'each table')
     common.add_workers_argument(parser)
     common.add_feedback_argument(parser, 'em')
     common.add_realism_argument(parser)
@@ -89,14 +79,7 @@ def hit_target(
     tissue = builders.make_tissue(tissue_name, rng, inhomogeneity=inhomogeneity, motion=motion)
     plant_p, tracker_p = realism_params(realism, tissue_name, overrides)
     depth = float(target_m[2])
-    tilt_alpha, tilt_beta = entry_tilt_rad(plant_p)
-    plant = plant_with_realism(
-        tissue,
-        plant_realism(plant_p, depth),
-        realism_rng,
-        alpha0_rad=tilt_alpha,
-        beta0_rad=tilt_beta,
-    )
+    plant = rig_plant(tissue, plant_p, depth, realism_rng)
     controller = make_controller(
         'rucker_smc',
         lambda1_mps=LAMBDA1_MPS,
