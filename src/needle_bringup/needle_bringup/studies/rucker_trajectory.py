@@ -31,6 +31,7 @@ from needle_bringup.studies.fallahi_common import (
     plant_with_realism,
     realism_params,
 )
+from needle_controller.base import Controller
 from needle_controller.registry import make_controller
 from needle_controller.rucker import error_bound
 from needle_planner.paths import RuckerHelix, RuckerSpiral
@@ -57,15 +58,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help='control period of the Fig. 3 simulation [s] (default 1e-4)',
     )
     parser.add_argument('--no-helix', action='store_true', help='skip the eq. (24) helices')
-    parser.add_argument(
-        '--realism',
-        choices=('ideal', 'lab'),
-        default='ideal',
-        help="the helices' plant and sensing: 'ideal' (exact pose feedback) or 'lab' (the "
+    common.add_realism_argument(
+        parser,
+        "the helices' plant and sensing: 'ideal' (exact pose feedback) or 'lab' (the "
         "set-up's disturbances and Rucker's EM tracker + UKF, as the experiment of Fig. 6, 7). "
         "The Fig. 3 spiral is the paper's ideal-model simulation either way. Default ideal",
     )
     common.add_common_arguments(parser)
+
+
+def _law(*, epsilon_rad: float, k_p_per_s: float) -> Controller:
+    """Rucker's sliding-mode law at this study's speeds (LAMBDA1_MPS, LAMBDA2_RADPS), with the
+    boundary layer `epsilon_rad` [rad] of eq. (19) and the insertion gain `k_p_per_s` [1/s] of
+    eq. (22)."""
+    return make_controller(
+        'rucker_smc',
+        lambda1_mps=LAMBDA1_MPS,
+        lambda2_radps=LAMBDA2_RADPS,
+        epsilon_rad=epsilon_rad,
+        k_p_per_s=k_p_per_s,
+    )
 
 
 def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
@@ -73,13 +85,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
     spiral = RuckerSpiral(duration_s=args.duration)
     tissue = builders.make_tissue(None, rng, curvature_per_m=K_FIG3_PER_M, inhomogeneity=0.0)
     plant = builders.make_plant(tissue, ideal_robot=True)
-    law = make_controller(
-        'rucker_smc',
-        lambda1_mps=LAMBDA1_MPS,
-        lambda2_radps=LAMBDA2_RADPS,
-        epsilon_rad=math.radians(1.0),
-        k_p_per_s=0.5,
-    )
+    law = _law(epsilon_rad=math.radians(1.0), k_p_per_s=0.5)
     cfg = LoopConfig(control_period_s=args.dt, duration_s=args.duration, feedback='ground_truth')
     with common.progress(console, 'rucker-trajectory: eq. (23)', 1) as advance:
         r = run_insertion(plant, law, cfg, rng, path=spiral)
@@ -118,13 +124,7 @@ def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
                     np.random.default_rng([args.seed, int(w * 100), 1]),
                 )
                 lab = args.realism == 'lab'
-                law = make_controller(
-                    'rucker_smc',
-                    lambda1_mps=LAMBDA1_MPS,
-                    lambda2_radps=LAMBDA2_RADPS,
-                    epsilon_rad=math.radians(10.0),
-                    k_p_per_s=2.0,
-                )
+                law = _law(epsilon_rad=math.radians(10.0), k_p_per_s=2.0)
                 hr = run_insertion(
                     plant,
                     law,
