@@ -610,14 +610,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument('spec', type=Path, help='the sweep spec (YAML; see above)')
     common.add_workers_argument(parser)
-    parser.add_argument(
-        '--out',
-        type=Path,
-        metavar='DIR',
-        default=None,
-        help='output folder (default results/sweep_<spec name>/); an existing one is resumed',
+    common.add_output_arguments(
+        parser,
+        out_help='output folder (default results/sweep_<spec name>/); an existing one is resumed',
+        plots_help='summary plots',
     )
-    parser.add_argument('--no-plots', action='store_true', help='skip the summary plots')
     parser.add_argument(
         '--check',
         action='store_true',

@@ -82,18 +82,8 @@ def removal(effect: str, setup: str) -> dict[str, dict[str, Any]] | None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        '--trials',
-        type=common.positive_int,
-        default=9,
-        help='trials per Table 2 case (default 9, as the paper)',
-    )
-    parser.add_argument(
-        '--targets',
-        type=common.positive_int,
-        default=None,
-        help='only the first N targets of Rucker Tables I and II (default all)',
-    )
+    common.add_trials_argument(parser)
+    common.add_targets_argument(parser, 'Rucker Tables I and II')
     parser.add_argument(
         '--effects',
         default=','.join(EFFECTS),
@@ -101,14 +91,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     common.add_workers_argument(parser)
     common.add_common_arguments(parser)
-
-
-def _effects(text: str) -> list[str]:
-    chosen = [e.strip() for e in text.split(',') if e.strip()]
-    bad = [e for e in chosen if e not in EFFECTS]
-    if bad or not chosen:
-        raise ValueError(f'--effects: unknown {bad or text!r}; choose from {", ".join(EFFECTS)}')
-    return chosen
 
 
 def _fallahi(args, overrides) -> list[dict[str, Any]]:
@@ -157,7 +139,7 @@ def rucker_score(summary: dict[str, Any]) -> float:
 
 
 def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
-    effects = _effects(args.effects)
+    effects = common.names_from(args.effects, EFFECTS, '--effects')
     rows: list[dict[str, Any]] = []
     with (
         common.executor(args) as args.executor,

@@ -6,7 +6,7 @@ import argparse
 import json
 import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -50,14 +50,38 @@ def add_common_arguments(parser: argparse.ArgumentParser, *, default_seed: int =
         '--seed', type=seed_int, default=default_seed, help=f'random seed (default {default_seed})'
     )
     parser.add_argument('--json', type=Path, metavar='FILE', help='also write the results as JSON')
-    parser.add_argument(
-        '--out',
-        type=Path,
-        metavar='DIR',
-        default=None,
-        help='folder for PNG plots (default results/<study>/)',
+    add_output_arguments(
+        parser, out_help='folder for PNG plots (default results/<study>/)', plots_help='PNG plots'
     )
-    parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+
+
+def add_output_arguments(
+    parser: argparse.ArgumentParser, *, out_help: str, plots_help: str
+) -> None:
+    """--out DIR (args.out: a Path, None for the command's default) and --no-plots ('skip the
+    <plots_help>'): where a batch command writes its files, and whether it draws."""
+    parser.add_argument('--out', type=Path, metavar='DIR', default=None, help=out_help)
+    parser.add_argument('--no-plots', action='store_true', help=f'skip the {plots_help}')
+
+
+def add_trials_argument(parser: argparse.ArgumentParser) -> None:
+    """--trials: the trials per Fallahi Table 2 case (fallahi-table2 and the ablation)."""
+    parser.add_argument(
+        '--trials',
+        type=positive_int,
+        default=9,
+        help='trials per Table 2 case (default 9, as in the paper)',
+    )
+
+
+def add_targets_argument(parser: argparse.ArgumentParser, tables: str) -> None:
+    """--targets N: only the first N targets of the Rucker `tables` (rucker-targets, ablation)."""
+    parser.add_argument(
+        '--targets',
+        type=positive_int,
+        default=None,
+        help=f'only the first N targets of {tables} (default all)',
+    )
 
 
 def output_dir(args: argparse.Namespace, study: str) -> Path:
@@ -126,6 +150,20 @@ def progress(console: Console, description: str, total: int) -> Iterator[Any]:
         yield advance
 
 
+def names_from(text: str, choices: Collection[str], option: str) -> list[str]:
+    """The comma-separated names of `text` (blanks ignored), each one of `choices`.
+
+    Raises:
+        ValueError: none given or one not in `choices`, naming the `option`, the names refused
+            and the choices.
+    """
+    chosen = [v.strip() for v in text.split(',') if v.strip()]
+    bad = [v for v in chosen if v not in choices]
+    if bad or not chosen:
+        raise ValueError(f'{option}: unknown {bad or text!r}; choose from {", ".join(choices)}')
+    return chosen
+
+
 def add_feedback_argument(parser: argparse.ArgumentParser, default: str) -> None:
     parser.add_argument(
         '--feedback',
@@ -137,14 +175,16 @@ def add_feedback_argument(parser: argparse.ArgumentParser, default: str) -> None
     )
 
 
-def add_realism_argument(parser: argparse.ArgumentParser) -> None:
+def add_realism_argument(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """--realism ideal|lab (default ideal); `help` says what it changes in this study."""
     from needle_bringup.realism import REALISMS
 
     parser.add_argument(
         '--realism',
         choices=REALISMS,
         default='ideal',
-        help="disturbance models: 'ideal' (the papers' models: what the simulation did so far) "
+        help=help
+        or "disturbance models: 'ideal' (the papers' models: what the simulation did so far) "
         "or 'lab' (the set-ups' disturbances, each value sourced in docs/realism.md). "
         'Default ideal',
     )

@@ -46,12 +46,7 @@ _COLS = ('mae_mm', 'std_mm', 'rmse_mm', 'max_mm')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        '--trials',
-        type=common.positive_int,
-        default=9,
-        help='trials per case (default 9, as in the paper)',
-    )
+    common.add_trials_argument(parser)
     common.add_workers_argument(parser)
     common.add_controller_argument(parser)
     common.add_feedback_argument(parser, 'kf')

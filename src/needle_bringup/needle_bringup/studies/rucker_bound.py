@@ -58,11 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=1000,
         help='number of random insertions (default 1000, as in the paper)',
     )
-    parser.add_argument(
-        '--realism',
-        choices=('ideal', 'lab'),
-        default='ideal',
-        help="only 'ideal': the bound beta_1 is a property of the ideal model (Rucker VII); the "
+    common.add_realism_argument(
+        parser,
+        "only 'ideal': the bound beta_1 is a property of the ideal model (Rucker VII); the "
         'lab disturbances are studied by rucker-targets and ablation',
     )
     common.add_common_arguments(parser)

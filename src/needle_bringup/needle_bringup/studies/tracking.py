@@ -76,16 +76,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     common.add_common_arguments(parser)
 
 
-def _levels(text: str) -> list[str]:
-    chosen = [v.strip() for v in text.split(',') if v.strip()]
-    bad = [v for v in chosen if v not in LEVELS]
-    if not chosen or bad:
-        raise ValueError(f'--levels takes names from {",".join(LEVELS)}, got {text!r}')
-    return chosen
-
-
 def run(args: argparse.Namespace, console: Console) -> dict[str, Any]:
-    levels = _levels(args.levels)
+    levels = common.names_from(args.levels, LEVELS, '--levels')
     depth = args.depth_mm * 1e-3
     scenarios = ['straight'] if args.quick else ['straight', 'obstacle']
     distractors = ['none'] if args.quick else list(DISTRACTORS)
