@@ -37,7 +37,7 @@ from rich.table import Table
 
 from needle_bringup.errors import NeedleBringupError
 from needle_bringup.metrics import InsertionMetrics, insertion_metrics
-from needle_bringup.simulate import desired_at
+from needle_bringup.simulate import TickRecords, desired_at
 from needle_plant import codecs
 from needle_plant.ticks import tick_index
 
@@ -71,42 +71,26 @@ class AnalysisError(NeedleBringupError, ValueError):
 
 
 @dataclass
-class BagAnalysis:
-    """Per-tick records of a recorded run (SI), the same fields as simulate.InsertionResult.
+class BagAnalysis(TickRecords):
+    """Per-tick records of a recorded run (SI): the fields of simulate.TickRecords (as an
+    in-process run has them; estimate_m NaN where none was recorded; end_reason 'controller
+    done', 'depth reached', 'time limit' or 'bag ended'), and those of the bag.
 
     Attributes:
-        t_s: tick times (n,) [s].
-        tip_m: true tip positions (n, 3) [m].
-        desired_m: desired point per tick (n, 3) [m] (target when the run had one).
-        estimate_m: tracker estimate per tick (n, 3) [m] (NaN where none was recorded).
-        rotation_rad: base angle from the encoders (n,) [rad].
-        modes: controller 'mode' per tick (NaN when the law has none).
-        states: the law's state per tick (JointCommand.state items).
+        bag: the bag folder.
         done, watchdog, switches: the node's flags per tick (n,).
         controller_types: law name per tick.
-        target_m: final target (3,) [m] or None.
-        metrics: insertion_metrics of these arrays.
-        end_reason: 'controller done', 'depth reached', 'time limit' or 'bag ended'.
         messages: message count per topic in the bag.
         skipped: per topic, messages not used (undecodable, invalid, off the tick grid).
+        scenario: the scenario the run was made of (<bag>/report/scenario.yaml), if any.
         estimate_rms_mm: RMS of the lateral (x, y) estimate error vs the truth [mm].
     """
 
     bag: Path
-    t_s: NDArray[np.float64]
-    tip_m: NDArray[np.float64]
-    desired_m: NDArray[np.float64]
-    estimate_m: NDArray[np.float64]
-    rotation_rad: NDArray[np.float64]
-    modes: NDArray[np.float64]
-    states: list[dict[str, float]]
     done: NDArray[np.float64]
     watchdog: NDArray[np.float64]
     switches: NDArray[np.float64]
     controller_types: list[str]
-    target_m: NDArray[np.float64] | None
-    metrics: InsertionMetrics
-    end_reason: str
     messages: dict[str, int] = field(default_factory=dict)
     skipped: dict[str, int] = field(default_factory=dict)
     scenario: dict[str, Any] | None = None

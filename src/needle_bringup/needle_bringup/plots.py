@@ -28,7 +28,7 @@ def _plt():
 
 def write_plots(result: Any, folder: str | Path) -> list[Path]:
     """Write the four PNGs of `result` (fields t_s, tip_m, desired_m, estimate_m, modes,
-    states, as BagAnalysis / InsertionResult) into `folder`; returns their paths."""
+    states, as simulate.TickRecords) into `folder`; returns their paths."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     plt = _plt()

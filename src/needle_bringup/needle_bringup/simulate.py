@@ -27,7 +27,7 @@ from needle_tracker.imaging import ImagerParams
 from needle_tracker.kalman import lag_autocorrelation, nees
 from needle_tracker.ukf import orientation_error_rad
 
-__all__ = ['InsertionResult', 'LoopConfig', 'desired_at', 'run_insertion']
+__all__ = ['InsertionResult', 'LoopConfig', 'TickRecords', 'desired_at', 'run_insertion']
 
 Feedback = Literal['kf', 'ground_truth', 'ultrasound', 'em']
 FEEDBACKS = ('kf', 'ground_truth', 'ultrasound', 'em')
@@ -75,8 +75,23 @@ class LoopConfig:
 
 
 @dataclass
-class InsertionResult:
-    """Per-tick records of one insertion (SI), and its metrics."""
+class TickRecords:
+    """Per-tick records of one insertion (SI) and its metrics: what an in-process run
+    (:class:`InsertionResult`) and a recorded run (analysis.BagAnalysis) both hold, so that
+    they compare array by array.
+
+    Attributes:
+        t_s: tick times (n,) [s].
+        tip_m: true tip positions (n, 3) [m].
+        desired_m: desired point per tick (n, 3) [m] (target when the run had one).
+        estimate_m: tracker estimate per tick (n, 3) [m] (NaN where there was none).
+        rotation_rad: base angle from the encoders (n,) [rad].
+        modes: controller 'mode' per tick (NaN when the law has none).
+        states: the law's state per tick (JointCommand.state items).
+        target_m: final target (3,) [m] or None.
+        metrics: insertion_metrics of these arrays.
+        end_reason: why the record ends ('controller done', 'depth reached', 'time limit', ...).
+    """
 
     t_s: NDArray[np.float64]
     tip_m: NDArray[np.float64]
@@ -88,6 +103,12 @@ class InsertionResult:
     target_m: NDArray[np.float64] | None
     metrics: InsertionMetrics
     end_reason: str
+
+
+@dataclass
+class InsertionResult(TickRecords):
+    """Per-tick records of one in-process insertion (SI), its metrics and sensing statistics."""
+
     sensing: dict[str, Any] = field(default_factory=dict)
     debug_overlays: list[Any] = field(default_factory=list)
     desired_measured_m: NDArray[np.float64] | None = None  # desired at the estimated depth
