@@ -158,8 +158,10 @@ class Sensing:
         *,
         frame_period_s: float | None = None,
     ) -> None:
+        tracker_params = _tracker_params(cfg, frame_period_s)
+        self._start_sensors(cfg, tracker_params, rng)
         self.core = TrackerCore(
-            _tracker_params(cfg, frame_period_s),
+            tracker_params,
             rng=rng,
             initial_rotation=plant.R,
             kf_params=cfg.kf_params,
@@ -167,6 +169,12 @@ class Sensing:
             em_field_seed=cfg.em_field_seed,
         )
         self.coil_offset_m = float(self.core.params['em_coil_offset_m'])
+
+    def _start_sensors(
+        self, cfg: LoopConfig, tracker_params: dict[str, Any], rng: np.random.Generator
+    ) -> None:
+        """Build what feeds the chain from outside it (the ultrasound imager), before the
+        tracker: it draws from `rng` first, as the imager node starts before the tracker."""
 
     def estimate(
         self, plant: NeedlePlant, t: float, dt: float, *, first: bool, frame_tick: bool = True
@@ -253,15 +261,9 @@ class UltrasoundSensing(Sensing):
     The truth is used here only for the report statistics; the chain never sees it.
     """
 
-    def __init__(
-        self,
-        cfg: LoopConfig,
-        plant: NeedlePlant,
-        rng: np.random.Generator,
-        *,
-        frame_period_s: float | None = None,
+    def _start_sensors(
+        self, cfg: LoopConfig, tracker_params: dict[str, Any], rng: np.random.Generator
     ) -> None:
-        tracker_params = _tracker_params(cfg, frame_period_s)
         self.imager = ImagerCore(
             {
                 'control_period_s': tracker_params['control_period_s'],
@@ -270,7 +272,6 @@ class UltrasoundSensing(Sensing):
             },
             rng=rng,
         )
-        super().__init__(cfg, plant, rng, frame_period_s=frame_period_s)
         self.geometry = self.imager.geometry
         self.debug_frames_left = cfg.debug_frames
         self.debug_overlays: list[NDArray[np.uint8]] = []
