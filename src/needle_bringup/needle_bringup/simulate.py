@@ -19,7 +19,13 @@ from numpy.typing import NDArray
 
 from needle_bringup.errors import NeedleBringupError
 from needle_bringup.metrics import InsertionMetrics, insertion_metrics
-from needle_controller.base import Controller, ControllerInput, JointReading, TipEstimate
+from needle_controller.base import (
+    Controller,
+    ControllerInput,
+    JointCommand,
+    JointReading,
+    TipEstimate,
+)
 from needle_plant.plant import NeedlePlant
 from needle_tracker.chain import ImagerCore, TrackerCore, TrackOutput
 from needle_tracker.consistency import ConsistencyStats
@@ -440,13 +446,7 @@ def run_insertion(
         if cfg.depth_end_m is not None and p_true[2] >= cfg.depth_end_m:
             end_reason = 'depth reached'
             break
-        plant.step(
-            dt,
-            insertion_position_m=cmd.insertion_position_m,
-            insertion_velocity_mps=cmd.insertion_velocity_mps,
-            rotation_position_rad=cmd.rotation_position_rad,
-            rotation_velocity_radps=cmd.rotation_velocity_radps,
-        )
+        _step_under(plant, cmd, dt)
     tip = np.asarray(tips)
     desired = np.asarray(des)
     estimate = np.asarray(ests)
@@ -486,6 +486,18 @@ def run_insertion(
     )
 
 
+def _step_under(plant: NeedlePlant, cmd: JointCommand, dt: float) -> None:
+    """Advance the plant by dt [s] under the law's joint command (position and velocity
+    set-points; NaN in the field of each joint the law does not use)."""
+    plant.step(
+        dt,
+        insertion_position_m=cmd.insertion_position_m,
+        insertion_velocity_mps=cmd.insertion_velocity_mps,
+        rotation_position_rad=cmd.rotation_position_rad,
+        rotation_velocity_radps=cmd.rotation_velocity_radps,
+    )
+
+
 #: the stages count as still below these encoder speeds [m/s], [rad/s]
 _STILL_MPS = 1e-6
 _STILL_RADPS = 1e-3
@@ -499,13 +511,7 @@ def _settle(plant: NeedlePlant, sensing: Sensing, cmd, cfg: LoopConfig, dt: floa
     n_max = max(1, math.ceil(cfg.settle_s / dt))
     n_min = math.ceil(cfg.settle_min_s / dt)
     for i in range(n_max):
-        plant.step(
-            dt,
-            insertion_position_m=cmd.insertion_position_m,
-            insertion_velocity_mps=cmd.insertion_velocity_mps,
-            rotation_position_rad=cmd.rotation_position_rad,
-            rotation_velocity_radps=cmd.rotation_velocity_radps,
-        )
+        _step_under(plant, cmd, dt)
         est = sensing.estimate(plant, plant.t_s, dt, first=False)
         enc = plant.joint_reading()
         still = (
