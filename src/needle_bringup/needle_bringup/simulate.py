@@ -19,7 +19,13 @@ from numpy.typing import NDArray
 
 from needle_bringup.errors import NeedleBringupError
 from needle_bringup.metrics import InsertionMetrics, insertion_metrics
-from needle_controller.base import Controller, ControllerInput, JointReading, TipEstimate
+from needle_controller.base import (
+    Controller,
+    ControllerInput,
+    JointCommand,
+    JointReading,
+    TipEstimate,
+)
 from needle_plant.plant import NeedlePlant
 from needle_tracker.chain import ImagerCore, TrackerCore, TrackOutput
 from needle_tracker.consistency import ConsistencyStats
@@ -27,7 +33,7 @@ from needle_tracker.imaging import ImagerParams
 from needle_tracker.kalman import lag_autocorrelation, nees
 from needle_tracker.ukf import orientation_error_rad
 
-__all__ = ['InsertionResult', 'LoopConfig', 'desired_at', 'run_insertion']
+__all__ = ['InsertionResult', 'LoopConfig', 'TickRecords', 'desired_at', 'run_insertion']
 
 Feedback = Literal['kf', 'ground_truth', 'ultrasound', 'em']
 FEEDBACKS = ('kf', 'ground_truth', 'ultrasound', 'em')
@@ -75,8 +81,23 @@ class LoopConfig:
 
 
 @dataclass
-class InsertionResult:
-    """Per-tick records of one insertion (SI), and its metrics."""
+class TickRecords:
+    """Per-tick records of one insertion (SI) and its metrics: what an in-process run
+    (:class:`InsertionResult`) and a recorded run (analysis.BagAnalysis) both hold, so that
+    they compare array by array.
+
+    Attributes:
+        t_s: tick times (n,) [s].
+        tip_m: true tip positions (n, 3) [m].
+        desired_m: desired point per tick (n, 3) [m] (target when the run had one).
+        estimate_m: tracker estimate per tick (n, 3) [m] (NaN where there was none).
+        rotation_rad: base angle from the encoders (n,) [rad].
+        modes: controller 'mode' per tick (NaN when the law has none).
+        states: the law's state per tick (JointCommand.state items).
+        target_m: final target (3,) [m] or None.
+        metrics: insertion_metrics of these arrays.
+        end_reason: why the record ends ('controller done', 'depth reached', 'time limit', ...).
+    """
 
     t_s: NDArray[np.float64]
     tip_m: NDArray[np.float64]
@@ -88,6 +109,12 @@ class InsertionResult:
     target_m: NDArray[np.float64] | None
     metrics: InsertionMetrics
     end_reason: str
+
+
+@dataclass
+class InsertionResult(TickRecords):
+    """Per-tick records of one in-process insertion (SI), its metrics and sensing statistics."""
+
     sensing: dict[str, Any] = field(default_factory=dict)
     debug_overlays: list[Any] = field(default_factory=list)
     desired_measured_m: NDArray[np.float64] | None = None  # desired at the estimated depth
@@ -137,8 +164,10 @@ class Sensing:
         *,
         frame_period_s: float | None = None,
     ) -> None:
+        tracker_params = _tracker_params(cfg, frame_period_s)
+        self._start_sensors(cfg, tracker_params, rng)
         self.core = TrackerCore(
-            _tracker_params(cfg, frame_period_s),
+            tracker_params,
             rng=rng,
             initial_rotation=plant.R,
             kf_params=cfg.kf_params,
@@ -146,6 +175,12 @@ class Sensing:
             em_field_seed=cfg.em_field_seed,
         )
         self.coil_offset_m = float(self.core.params['em_coil_offset_m'])
+
+    def _start_sensors(
+        self, cfg: LoopConfig, tracker_params: dict[str, Any], rng: np.random.Generator
+    ) -> None:
+        """Build what feeds the chain from outside it (the ultrasound imager), before the
+        tracker: it draws from `rng` first, as the imager node starts before the tracker."""
 
     def estimate(
         self, plant: NeedlePlant, t: float, dt: float, *, first: bool, frame_tick: bool = True
@@ -232,15 +267,9 @@ class UltrasoundSensing(Sensing):
     The truth is used here only for the report statistics; the chain never sees it.
     """
 
-    def __init__(
-        self,
-        cfg: LoopConfig,
-        plant: NeedlePlant,
-        rng: np.random.Generator,
-        *,
-        frame_period_s: float | None = None,
+    def _start_sensors(
+        self, cfg: LoopConfig, tracker_params: dict[str, Any], rng: np.random.Generator
     ) -> None:
-        tracker_params = _tracker_params(cfg, frame_period_s)
         self.imager = ImagerCore(
             {
                 'control_period_s': tracker_params['control_period_s'],
@@ -249,7 +278,6 @@ class UltrasoundSensing(Sensing):
             },
             rng=rng,
         )
-        super().__init__(cfg, plant, rng, frame_period_s=frame_period_s)
         self.geometry = self.imager.geometry
         self.debug_frames_left = cfg.debug_frames
         self.debug_overlays: list[NDArray[np.uint8]] = []
@@ -418,13 +446,7 @@ def run_insertion(
         if cfg.depth_end_m is not None and p_true[2] >= cfg.depth_end_m:
             end_reason = 'depth reached'
             break
-        plant.step(
-            dt,
-            insertion_position_m=cmd.insertion_position_m,
-            insertion_velocity_mps=cmd.insertion_velocity_mps,
-            rotation_position_rad=cmd.rotation_position_rad,
-            rotation_velocity_radps=cmd.rotation_velocity_radps,
-        )
+        _step_under(plant, cmd, dt)
     tip = np.asarray(tips)
     desired = np.asarray(des)
     estimate = np.asarray(ests)
@@ -464,6 +486,18 @@ def run_insertion(
     )
 
 
+def _step_under(plant: NeedlePlant, cmd: JointCommand, dt: float) -> None:
+    """Advance the plant by dt [s] under the law's joint command (position and velocity
+    set-points; NaN in the field of each joint the law does not use)."""
+    plant.step(
+        dt,
+        insertion_position_m=cmd.insertion_position_m,
+        insertion_velocity_mps=cmd.insertion_velocity_mps,
+        rotation_position_rad=cmd.rotation_position_rad,
+        rotation_velocity_radps=cmd.rotation_velocity_radps,
+    )
+
+
 #: the stages count as still below these encoder speeds [m/s], [rad/s]
 _STILL_MPS = 1e-6
 _STILL_RADPS = 1e-3
@@ -477,13 +511,7 @@ def _settle(plant: NeedlePlant, sensing: Sensing, cmd, cfg: LoopConfig, dt: floa
     n_max = max(1, math.ceil(cfg.settle_s / dt))
     n_min = math.ceil(cfg.settle_min_s / dt)
     for i in range(n_max):
-        plant.step(
-            dt,
-            insertion_position_m=cmd.insertion_position_m,
-            insertion_velocity_mps=cmd.insertion_velocity_mps,
-            rotation_position_rad=cmd.rotation_position_rad,
-            rotation_velocity_radps=cmd.rotation_velocity_radps,
-        )
+        _step_under(plant, cmd, dt)
         est = sensing.estimate(plant, plant.t_s, dt, first=False)
         enc = plant.joint_reading()
         still = (

@@ -6,7 +6,7 @@ import argparse
 import json
 import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -22,6 +22,7 @@ from rich.progress import (
 )
 
 from needle_bringup import executors
+from needle_bringup.argtypes import int_at_least, positive_number
 from needle_bringup.errors import StudyError
 
 __all__ = [
@@ -35,26 +36,12 @@ __all__ = [
 ]
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1, with a message naming the value."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be >= 1, got {value}')
-    return value
-
-
-def seed_int(text: str) -> int:
-    """argparse type: a non-negative integer seed."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected an integer seed >= 0, got {text!r}') from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f'seed must be >= 0, got {value}')
-    return value
+#: argparse type: an integer >= 1, with a message naming the value
+positive_int = int_at_least(1)
+#: argparse type: a non-negative integer seed
+seed_int = int_at_least(0, 'an integer seed', 'seed ')
+#: argparse type: a finite number > 0
+positive_float = positive_number()
 
 
 def add_common_arguments(parser: argparse.ArgumentParser, *, default_seed: int = 0) -> None:
@@ -63,14 +50,38 @@ def add_common_arguments(parser: argparse.ArgumentParser, *, default_seed: int =
         '--seed', type=seed_int, default=default_seed, help=f'random seed (default {default_seed})'
     )
     parser.add_argument('--json', type=Path, metavar='FILE', help='also write the results as JSON')
-    parser.add_argument(
-        '--out',
-        type=Path,
-        metavar='DIR',
-        default=None,
-        help='folder for PNG plots (default results/<study>/)',
+    add_output_arguments(
+        parser, out_help='folder for PNG plots (default results/<study>/)', plots_help='PNG plots'
     )
-    parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+
+
+def add_output_arguments(
+    parser: argparse.ArgumentParser, *, out_help: str, plots_help: str
+) -> None:
+    """--out DIR (args.out: a Path, None for the command's default) and --no-plots ('skip the
+    <plots_help>'): where a batch command writes its files, and whether it draws."""
+    parser.add_argument('--out', type=Path, metavar='DIR', default=None, help=out_help)
+    parser.add_argument('--no-plots', action='store_true', help=f'skip the {plots_help}')
+
+
+def add_trials_argument(parser: argparse.ArgumentParser) -> None:
+    """--trials: the trials per Fallahi Table 2 case (fallahi-table2 and the ablation)."""
+    parser.add_argument(
+        '--trials',
+        type=positive_int,
+        default=9,
+        help='trials per Table 2 case (default 9, as in the paper)',
+    )
+
+
+def add_targets_argument(parser: argparse.ArgumentParser, tables: str) -> None:
+    """--targets N: only the first N targets of the Rucker `tables` (rucker-targets, ablation)."""
+    parser.add_argument(
+        '--targets',
+        type=positive_int,
+        default=None,
+        help=f'only the first N targets of {tables} (default all)',
+    )
 
 
 def output_dir(args: argparse.Namespace, study: str) -> Path:
@@ -97,17 +108,6 @@ def finish(
         write_json(args.json, result)
         console.print(f'json: {args.json}')
     return result
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number > 0, got {text!r}') from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f'must be > 0, got {text}')
-    return value
 
 
 def _clean(obj: Any) -> Any:
@@ -150,6 +150,20 @@ def progress(console: Console, description: str, total: int) -> Iterator[Any]:
         yield advance
 
 
+def names_from(text: str, choices: Collection[str], option: str) -> list[str]:
+    """The comma-separated names of `text` (blanks ignored), each one of `choices`.
+
+    Raises:
+        ValueError: none given or one not in `choices`, naming the `option`, the names refused
+            and the choices.
+    """
+    chosen = [v.strip() for v in text.split(',') if v.strip()]
+    bad = [v for v in chosen if v not in choices]
+    if bad or not chosen:
+        raise ValueError(f'{option}: unknown {bad or text!r}; choose from {", ".join(choices)}')
+    return chosen
+
+
 def add_feedback_argument(parser: argparse.ArgumentParser, default: str) -> None:
     parser.add_argument(
         '--feedback',
@@ -161,14 +175,16 @@ def add_feedback_argument(parser: argparse.ArgumentParser, default: str) -> None
     )
 
 
-def add_realism_argument(parser: argparse.ArgumentParser) -> None:
+def add_realism_argument(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """--realism ideal|lab (default ideal); `help` says what it changes in this study."""
     from needle_bringup.realism import REALISMS
 
     parser.add_argument(
         '--realism',
         choices=REALISMS,
         default='ideal',
-        help="disturbance models: 'ideal' (the papers' models: what the simulation did so far) "
+        help=help
+        or "disturbance models: 'ideal' (the papers' models: what the simulation did so far) "
         "or 'lab' (the set-ups' disturbances, each value sourced in docs/realism.md). "
         'Default ideal',
     )

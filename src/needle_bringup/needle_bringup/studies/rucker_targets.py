@@ -25,7 +25,7 @@ from rich.table import Table
 from needle_bringup import builders
 from needle_bringup.simulate import Feedback, InsertionResult, LoopConfig, run_insertion
 from needle_bringup.studies import common
-from needle_bringup.studies.fallahi_common import plant_realism, realism_params
+from needle_bringup.studies.fallahi_common import realism_params, rig_plant
 from needle_controller.registry import make_controller
 from needle_planner import reachability as reach
 
@@ -56,12 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default='1,2,3',
         help='which tables to run, comma-separated from 1,2,3 (default all)',
     )
-    parser.add_argument(
-        '--targets',
-        type=common.positive_int,
-        default=None,
-        help='only the first N targets of each table (default all)',
-    )
+    common.add_targets_argument(parser, 'each table')
     common.add_workers_argument(parser)
     common.add_feedback_argument(parser, 'em')
     common.add_realism_argument(parser)
@@ -84,16 +79,7 @@ def hit_target(
     tissue = builders.make_tissue(tissue_name, rng, inhomogeneity=inhomogeneity, motion=motion)
     plant_p, tracker_p = realism_params(realism, tissue_name, overrides)
     depth = float(target_m[2])
-    if realism_rng is None:
-        realism_rng = np.random.default_rng(0)
-    plant = builders.make_plant(
-        tissue,
-        alpha0_rad=plant_p.get('entry_tilt_alpha_rad', 0.0),
-        beta0_rad=plant_p.get('entry_tilt_beta_rad', 0.0),
-        realism=plant_realism(plant_p, depth),
-        rng=np.random.default_rng(realism_rng.integers(2**63)),
-        field_rng=np.random.default_rng(realism_rng.integers(2**63)),
-    )
+    plant = rig_plant(tissue, plant_p, depth, realism_rng)
     controller = make_controller(
         'rucker_smc',
         lambda1_mps=LAMBDA1_MPS,
