@@ -188,7 +188,9 @@ def test_rucker_spiral_curvature_passes_needle_curvature() -> None:
 
 
 @pytest.mark.parametrize(
-    'path', [RuckerSpiral(), RuckerHelix.phantom(), RuckerHelix.liver()], ids=repr
+    'path',
+    [RuckerSpiral(), RuckerHelix.phantom(), RuckerHelix.liver()],
+    ids=['spiral', 'helix_phantom', 'helix_liver'],  # stable ids: xdist workers must agree
 )
 def test_rucker_paths_analytic_derivatives(path) -> None:
     t = np.linspace(0.5, path.s_range[1] - 0.5, 41)
