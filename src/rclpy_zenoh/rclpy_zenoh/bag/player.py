@@ -192,10 +192,12 @@ class Player:
                 if not self.options.loop:
                     break
         finally:
-            self._playing = False
             if clock_thread is not None:
+                # stopped before the clock is paused: a tick between the two would publish the
+                # paused clock (the first message's time), a /clock jump back at the end
                 stop.set()
                 clock_thread.join(timeout=1.0)
+            self._playing = False
             self.close()
         return self.published
 
