@@ -101,6 +101,11 @@ def main() -> int:
                 stderr=subprocess.STDOUT,
                 text=True,
             )
+            # drained while it runs: a full pipe would block `needle run` in a print, and a
+            # process that stops reading its Zenoh session stalls the reliable graph behind it
+            lines: list[str] = []
+            reader = threading.Thread(target=lambda: lines.extend(run.stdout), daemon=True)
+            reader.start()
             t0 = time.monotonic()
             while run.poll() is None:
                 for pid, name in graph_pids(DOMAIN).items():
@@ -108,7 +113,8 @@ def main() -> int:
                     if rss is not None:
                         memory.setdefault(name, []).append((time.monotonic() - t0, rss))
                 time.sleep(5.0)
-            output = run.stdout.read()
+            reader.join(timeout=30.0)
+            output = ''.join(lines)
             problems = [f'exit {run.returncode}'] if run.returncode else check(bag)
     finally:
         stop.set()
