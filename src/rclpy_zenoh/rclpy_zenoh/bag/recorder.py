@@ -30,7 +30,7 @@ import yaml
 
 from rclpy_zenoh.bag.errors import BagError, BagWriteError, OutputExistsError
 from rclpy_zenoh.bag.metadata import default_ros_distro, qos_from_token
-from rclpy_zenoh.bag.storage import WriterOptions, apply_writer_options
+from rclpy_zenoh.bag.storage import WriterOptions, apply_writer_options, read_yaml_map
 
 __all__ = [
     'Recorder',
@@ -462,14 +462,7 @@ def load_qos_overrides(path: str | Path) -> dict[str, dict[str, Any]]:
     Raises:
         BagError: unreadable file, or a value outside rosbag2's choices (named with its topic).
     """
-    try:
-        document = yaml.safe_load(Path(path).read_text('utf8'))
-    except (OSError, yaml.YAMLError) as err:
-        raise BagError(f'cannot read the QoS override file {str(path)!r}: {err}') from None
-    if document is None:
-        return {}
-    if not isinstance(document, dict):
-        raise BagError(f'QoS override file {str(path)!r}: expected a map of topics')
+    document = read_yaml_map(path, 'QoS override file', 'topics')
     out: dict[str, dict[str, Any]] = {}
     for topic, profile in document.items():
         if not isinstance(profile, dict):

@@ -131,14 +131,23 @@ def load_storage_config(path: str | Path) -> dict[str, Any]:
     Raises:
         BagError: unreadable file, not a map, an unknown key or a value of the wrong kind.
     """
+    return read_yaml_map(path, 'storage config file', 'McapWriterOptions')
+
+
+def read_yaml_map(path: str | Path, what: str, of: str) -> dict[Any, Any]:
+    """The YAML map in the rosbag2 option file `path` ({} for an empty file).
+
+    Raises:
+        BagError: unreadable file or not a map (named as `what`, expected a map of `of`).
+    """
     try:
         document = yaml.safe_load(Path(path).read_text('utf8'))
     except (OSError, yaml.YAMLError) as err:
-        raise BagError(f'cannot read the storage config file {str(path)!r}: {err}') from None
+        raise BagError(f'cannot read the {what} {str(path)!r}: {err}') from None
     if document is None:
         return {}
     if not isinstance(document, dict):
-        raise BagError(f'storage config file {str(path)!r}: expected a map of McapWriterOptions')
+        raise BagError(f'{what} {str(path)!r}: expected a map of {of}')
     return document
 
 
