@@ -45,8 +45,8 @@ sample-bag: $(STAMP)
 	$(VENV)/bin/needle run bags/sample_scenario.yaml --bag bags/sample_fallahi_case1 --no-plots --no-scene
 
 # the suite on TEST_WORKERS pytest-xdist workers (a test file stays on one worker: module fixtures
-# run once); most tests wait on processes, so three workers on two cores cut the wall time
-TEST_WORKERS ?= 3
+# run once); most tests wait on processes, so two workers on two cores cut the wall time
+TEST_WORKERS ?= 2
 test: $(STAMP)
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
 
